@@ -1,0 +1,190 @@
+//! The crate's one error type.
+//!
+//! Every message names where the problem is (file, line, column, or position in SVG path
+//! data) and the offending value, so a user can fix their input without guessing.
+
+use std::path::PathBuf;
+
+/// Result with this crate's [`Error`] as the default error type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong reading, preprocessing or comparing curves.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The file could not be opened or read.
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying I/O error.
+        source: std::io::Error,
+    },
+    /// The file is larger than [`crate::io::MAX_FILE_BYTES`].
+    #[error("{} is {size} bytes, over the limit of {limit} bytes for a curve file", path.display())]
+    FileTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size in bytes.
+        size: u64,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// The file extension is not one this crate reads.
+    #[error(
+        "{}: unsupported file extension {extension:?} (expected .csv, .txt, .tsv, .json or .svg)",
+        path.display()
+    )]
+    UnsupportedExtension {
+        /// The file.
+        path: PathBuf,
+        /// The extension found ("" when there is none).
+        extension: String,
+    },
+    /// The input holds no points at all (empty, or only blank lines and comments).
+    #[error("{source_name}: no points found (the input is empty or holds only comments)")]
+    Empty {
+        /// File name or other label of the input.
+        source_name: String,
+    },
+    /// A cell is not a number.
+    #[error("{source_name}:{line}:{column}: cannot read {text:?} as a number")]
+    NotANumber {
+        /// File name or other label of the input.
+        source_name: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column (characters).
+        column: usize,
+        /// The cell text.
+        text: String,
+    },
+    /// A cell is a number but NaN or infinite.
+    #[error("{source_name}:{line}:{column}: {text:?} is not a finite number")]
+    NonFinite {
+        /// File name or other label of the input.
+        source_name: String,
+        /// 1-based line (0 where the format has no lines, e.g. a parsed JSON array).
+        line: usize,
+        /// 1-based column (or, for JSON, the 1-based point index).
+        column: usize,
+        /// The offending value as text.
+        text: String,
+    },
+    /// A row has the wrong number of cells.
+    #[error("{source_name}:{line}:{column}: expected 2 values (x, y) per row, found {found}: {row:?}")]
+    ColumnCount {
+        /// File name or other label of the input.
+        source_name: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column of the first extra cell (or of the row's end when one is missing).
+        column: usize,
+        /// Number of cells found.
+        found: usize,
+        /// The row text.
+        row: String,
+    },
+    /// Two separators with nothing between them.
+    #[error("{source_name}:{line}:{column}: empty cell in row {row:?}")]
+    EmptyCell {
+        /// File name or other label of the input.
+        source_name: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// The row text.
+        row: String,
+    },
+    /// JSON that does not parse.
+    #[error("{source_name}:{line}:{column}: invalid JSON: {message}")]
+    Json {
+        /// File name or other label of the input.
+        source_name: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// The parser's message.
+        message: String,
+    },
+    /// JSON that parses but is not `[[x, y], ...]` or `{"points": [[x, y], ...]}`.
+    #[error("{source_name}: {location}: {message}")]
+    JsonShape {
+        /// File name or other label of the input.
+        source_name: String,
+        /// Where in the document, e.g. `points[3][1]`.
+        location: String,
+        /// What is wrong, with the offending value.
+        message: String,
+    },
+    /// An SVG path command this crate does not implement.
+    #[error("{source_name}: unsupported SVG path command {command:?} at character {position} of the path data")]
+    UnsupportedSvgCommand {
+        /// File name or other label of the input.
+        source_name: String,
+        /// The command letter.
+        command: char,
+        /// 1-based character position in the `d` attribute.
+        position: usize,
+    },
+    /// SVG path data that does not follow the grammar.
+    #[error("{source_name}: invalid SVG path data at character {position}: {message}")]
+    SvgSyntax {
+        /// File name or other label of the input.
+        source_name: String,
+        /// 1-based character position in the `d` attribute.
+        position: usize,
+        /// What is wrong, with the offending text.
+        message: String,
+    },
+    /// An SVG document without a `<path d="...">` element.
+    #[error("{source_name}: no <path> element with a d attribute found")]
+    SvgNoPath {
+        /// File name or other label of the input.
+        source_name: String,
+    },
+    /// Fewer than three distinct points.
+    #[error("{source_name}: a curve needs at least 3 distinct points, found {distinct} (of {total} points)")]
+    TooFewPoints {
+        /// File name or other label of the input.
+        source_name: String,
+        /// Distinct points found.
+        distinct: usize,
+        /// All points found.
+        total: usize,
+    },
+    /// All points coincide: the curve has zero arc length.
+    #[error("{source_name}: the curve has zero length (all {total} points are at ({x}, {y}))")]
+    ZeroLength {
+        /// File name or other label of the input.
+        source_name: String,
+        /// Number of points.
+        total: usize,
+        /// The common x.
+        x: f64,
+        /// The common y.
+        y: f64,
+    },
+    /// Two curves that must have the same number of points do not.
+    #[error("curves must have the same number of points for {operation}: {left} vs {right}")]
+    LengthMismatch {
+        /// What needed equal counts.
+        operation: &'static str,
+        /// Points in the first curve.
+        left: usize,
+        /// Points in the second curve.
+        right: usize,
+    },
+    /// An argument out of its documented range.
+    #[error("invalid {name} = {value}: {reason}")]
+    InvalidArgument {
+        /// The argument.
+        name: &'static str,
+        /// Its value, as text.
+        value: String,
+        /// The accepted range.
+        reason: &'static str,
+    },
+}

@@ -1,0 +1,75 @@
+//! `linksmith bench NAME`: benchmarks printing JSON lines
+//! `{"bench": NAME, "metric": .., "value": .., "unit": .., ...parameters}`.
+
+use serde::Serialize;
+
+mod metrics;
+mod simulate;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Which benchmark to run.
+    #[arg(value_enum)]
+    name: BenchName,
+    /// Print JSON lines (the benchmark contract) instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Shorter runs (fewer repetitions), for smoke tests.
+    #[arg(long)]
+    quick: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum BenchName {
+    /// Batch simulator: forward and forward+gradient joint solves per second.
+    Simulate,
+    /// Curve metrics: ordered distance over all shifts and Chamfer distance, FFT vs brute force.
+    Metrics,
+}
+
+/// One benchmark figure. `parameters` are flattened into the JSON line.
+#[derive(Serialize)]
+pub struct Record {
+    pub bench: &'static str,
+    pub metric: &'static str,
+    pub value: f64,
+    pub unit: &'static str,
+    #[serde(flatten)]
+    pub parameters: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Prints records as they are measured, either as JSON lines or as a readable line.
+pub struct Reporter {
+    json: bool,
+}
+
+impl Reporter {
+    pub fn emit(&self, record: Record) -> anyhow::Result<()> {
+        if self.json {
+            crate::util::print_json(&record)
+        } else {
+            let parameters: Vec<String> = record
+                .parameters
+                .iter()
+                .map(|(key, value)| format!("{key}={value}"))
+                .collect();
+            println!(
+                "{:<10} {:<34} {:>14.4e} {:<12} {}",
+                record.bench,
+                record.metric,
+                record.value,
+                record.unit,
+                parameters.join(" ")
+            );
+            Ok(())
+        }
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let reporter = Reporter { json: args.json };
+    match args.name {
+        BenchName::Simulate => simulate::run(&reporter, args.quick),
+        BenchName::Metrics => metrics::run(&reporter, args.quick),
+    }
+}

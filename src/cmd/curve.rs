@@ -1,0 +1,8 @@
+//! `linksmith curve` (being written).
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`linksmith curve` is not built yet")
+}

@@ -1,0 +1,56 @@
+//! The `linksmith` command line: parses arguments, calls the library crates, prints results.
+//!
+//! Exit codes: 0 success, 1 a failure (bad input, a locked mechanism where one was not
+//! allowed, an I/O error), 2 a usage error (reported by clap).
+
+use clap::{Parser, Subcommand};
+
+mod bench;
+mod cmd;
+mod util;
+
+/// Design planar one-degree-of-freedom linkages that trace a target path.
+#[derive(Parser)]
+#[command(name = "linksmith", version, about, propagate_version = true)]
+struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a mechanism through its crank rotation and write every joint's path.
+    Simulate(cmd::simulate::Args),
+    /// Compare two curves: Chamfer and ordered distance, and the best registration.
+    Compare(cmd::compare::Args),
+    /// Inspect a target curve.
+    Curve(cmd::curve::Args),
+    /// Run a benchmark and print its figures (JSON lines with --json).
+    Bench(bench::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Some(threads) = cli.threads {
+        if let Err(error) = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()
+        {
+            eprintln!("error: could not start {threads} worker threads: {error}");
+            std::process::exit(1);
+        }
+    }
+    let result = match cli.command {
+        Command::Simulate(args) => cmd::simulate::run(args),
+        Command::Compare(args) => cmd::compare::run(args),
+        Command::Curve(args) => cmd::curve::run(args),
+        Command::Bench(args) => bench::run(args),
+    };
+    if let Err(error) = result {
+        util::report_error(&error);
+        std::process::exit(1);
+    }
+}
