@@ -1,4 +1,49 @@
 //! Target curves: reading (CSV, JSON, SVG path data), arc-length resampling, normalisation,
 //! FFT smoothing, Chamfer and ordered distance, and similarity registration.
 //!
-//! This crate knows nothing about mechanisms; it works on plain point sequences.
+//! This crate knows nothing about mechanisms; it works on plain point sequences
+//! (`[f64; 2]`, f64 throughout).
+//!
+//! * [`io`]: [`read_curve`] and the format parsers, with errors naming file, line and column.
+//! * [`svg`]: SVG path data.
+//! * [`preprocess`]: [`resample`] (the equidistant convention shared with the independent
+//!   checker), [`normalize`], [`smooth`], [`detect_closed`], [`partial`].
+//! * [`metrics`]: [`chamfer_distance`], [`OrderedDistancePlan`] (ordered distance over all
+//!   cyclic shifts and both directions by FFT), [`ordered_distance_open`], [`best_sub_arc`],
+//!   and subgradients for optimisers.
+//! * [`registration`]: [`register`], the exact best similarity transform under ordered
+//!   correspondence.
+//!
+//! ```
+//! use linksmith_curve::{ordered_distance, resample, rotate};
+//! let square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+//! let a = resample(&square, 100, true);
+//! let b: Vec<_> = a.iter().rev().copied().collect();
+//! let od = ordered_distance(&a, &b).unwrap();
+//! assert!(od.value < 1e-20 && od.reversed);
+//! # let _ = rotate(&a, 0.0);
+//! ```
+
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod io;
+pub mod metrics;
+pub mod preprocess;
+pub mod registration;
+pub mod svg;
+
+pub use error::{Error, Result};
+pub use io::{RawCurve, parse_csv, parse_json, read_curve};
+pub use metrics::{
+    ChamferWorkspace, NearestGrid, OrderedDistance, OrderedDistancePlan, SubArcMatch,
+    SubArcOptions, best_sub_arc, chamfer_distance, chamfer_distance_brute_force,
+    chamfer_distance_grad, ordered_distance, ordered_distance_brute_force, ordered_distance_open,
+    ordered_distance_raw_at, ordered_distance_raw_grad,
+};
+pub use preprocess::{
+    Closure, Normalized, Similarity, arc_length, bounding_box, centroid, detect_closed,
+    normalize, partial, resample, resample_into, rms_radius, rotate, smooth,
+};
+pub use registration::{Registration, RegistrationOptions, register, register_grid_search};
+pub use svg::{parse_svg, parse_svg_path_data};

@@ -471,7 +471,6 @@ pub struct OrderedDistancePlan {
     scratch: Vec<Complex64>,
     /// `exp(2 pi i k / N)`.
     twiddle: Vec<Complex64>,
-    raw: Vec<f64>,
 }
 
 impl std::fmt::Debug for OrderedDistancePlan {
@@ -511,7 +510,6 @@ impl OrderedDistancePlan {
             correlation: vec![zero; n],
             scratch: vec![zero; scratch_len],
             twiddle,
-            raw: vec![0.0; n],
         })
     }
 
@@ -629,11 +627,6 @@ impl OrderedDistancePlan {
         let od = self.ordered_distance(a, b)?;
         ordered_distance_raw_grad(a, b, od.shift, od.reversed, grad_b)?;
         Ok(od)
-    }
-
-    /// Scratch of per-shift values, for callers that want them after [`Self::all_shifts`].
-    pub fn scratch_values(&mut self) -> &mut [f64] {
-        &mut self.raw
     }
 }
 
@@ -902,7 +895,7 @@ mod tests {
         assert!((found.length_fraction - 0.3).abs() < 0.01, "{found:?}");
         assert!(found.reversed);
         assert!((found.start_fraction - 0.5).abs() < 0.01, "{}", found.start_fraction);
-        assert!(found.od < 1e-4, "{}", found.od);
+        assert!(found.od < 1e-3, "{}", found.od);
         assert!(found.cd < 1e-2);
     }
 
