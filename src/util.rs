@@ -5,12 +5,17 @@ use std::path::Path;
 
 use anyhow::Context;
 
-/// Prints an error and its chain of causes to stderr. A broken pipe on stdout is not an error
-/// worth reporting (the reader went away), so it is printed tersely.
+/// Prints an error and its chain of causes to stderr, skipping causes whose text the
+/// message above already contains (library errors often quote their source).
 pub fn report_error(error: &anyhow::Error) {
-    eprintln!("error: {error}");
+    let mut shown = error.to_string();
+    eprintln!("error: {shown}");
     for cause in error.chain().skip(1) {
-        eprintln!("  caused by: {cause}");
+        let text = cause.to_string();
+        if !shown.contains(&text) {
+            eprintln!("  caused by: {text}");
+            shown = text;
+        }
     }
 }
 

@@ -72,7 +72,9 @@ pub enum Error {
         text: String,
     },
     /// A row has the wrong number of cells.
-    #[error("{source_name}:{line}:{column}: expected 2 values (x, y) per row, found {found}: {row:?}")]
+    #[error(
+        "{source_name}:{line}:{column}: expected 2 values (x, y) per row, found {found}: {row:?}"
+    )]
     ColumnCount {
         /// File name or other label of the input.
         source_name: String,
@@ -120,7 +122,9 @@ pub enum Error {
         message: String,
     },
     /// An SVG path command this crate does not implement.
-    #[error("{source_name}: unsupported SVG path command {command:?} at character {position} of the path data")]
+    #[error(
+        "{source_name}: unsupported SVG path command {command:?} at character {position} of the path data"
+    )]
     UnsupportedSvgCommand {
         /// File name or other label of the input.
         source_name: String,
@@ -146,7 +150,9 @@ pub enum Error {
         source_name: String,
     },
     /// Fewer than three distinct points.
-    #[error("{source_name}: a curve needs at least 3 distinct points, found {distinct} (of {total} points)")]
+    #[error(
+        "{source_name}: a curve needs at least 3 distinct points, found {distinct} (of {total} points)"
+    )]
     TooFewPoints {
         /// File name or other label of the input.
         source_name: String,

@@ -89,7 +89,7 @@ pub fn validate(points: &[[f64; 2]], source_name: &str) -> Result<()> {
             }
         }
     }
-    if points.iter().all(|&p| p == first) {
+    if points.len() >= 3 && points.iter().all(|&p| p == first) {
         return Err(Error::ZeroLength {
             source_name: source_name.to_string(),
             total: points.len(),
@@ -255,7 +255,10 @@ pub fn parse_json(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
         other => {
             return Err(shape_error(
                 "top level".into(),
-                format!("expected [[x, y], ...] or {{\"points\": ...}}, found {}", brief(other)),
+                format!(
+                    "expected [[x, y], ...] or {{\"points\": ...}}, found {}",
+                    brief(other)
+                ),
             ));
         }
     };
@@ -306,7 +309,10 @@ mod tests {
     fn csv_variants() {
         let text = "# a comment\nx,y\n0,0\n\n1;0\n1\t1   # trailing comment\n 0  1 \n2 , 3\n";
         let p = parse_csv(text, "t.csv").unwrap();
-        assert_eq!(p, vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [2.0, 3.0]]);
+        assert_eq!(
+            p,
+            vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [2.0, 3.0]]
+        );
         let no_header = parse_csv("1e-3,2\n-1,.5\n3,4", "t").unwrap();
         assert_eq!(no_header[0], [1e-3, 2.0]);
     }
@@ -316,25 +322,90 @@ mod tests {
         let e = parse_csv("0,0\n1,abc\n2,2\n", "f.csv").unwrap_err();
         assert_eq!(e.to_string(), "f.csv:2:3: cannot read \"abc\" as a number");
         let e = parse_csv("0,0\n1,2,3\n2,2\n", "f.csv").unwrap_err();
-        assert!(matches!(e, Error::ColumnCount { line: 2, column: 5, found: 3, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                Error::ColumnCount {
+                    line: 2,
+                    column: 5,
+                    found: 3,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = parse_csv("0,0\n1\n2,2\n", "f.csv").unwrap_err();
-        assert!(matches!(e, Error::ColumnCount { line: 2, found: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                Error::ColumnCount {
+                    line: 2,
+                    found: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = parse_csv("0,0\n1,,2\n", "f.csv").unwrap_err();
-        assert!(matches!(e, Error::EmptyCell { line: 2, column: 3, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                Error::EmptyCell {
+                    line: 2,
+                    column: 3,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = parse_csv("0,0\n1,NaN\n2,2\n", "f.csv").unwrap_err();
-        assert!(e.to_string().contains("f.csv:2:3") && e.to_string().contains("NaN"), "{e}");
+        assert!(
+            e.to_string().contains("f.csv:2:3") && e.to_string().contains("NaN"),
+            "{e}"
+        );
         let e = parse_csv("0,0\ninf,1\n2,2\n", "f.csv").unwrap_err();
         assert!(matches!(e, Error::NonFinite { .. }), "{e}");
-        assert!(matches!(parse_csv("", "f").unwrap_err(), Error::Empty { .. }));
-        assert!(matches!(parse_csv("# only\n\n", "f").unwrap_err(), Error::Empty { .. }));
-        assert!(matches!(parse_csv("x,y\n", "f").unwrap_err(), Error::Empty { .. }));
-        let e = parse_csv("1,1\n", "f").unwrap_err();
+        assert!(matches!(
+            parse_csv("", "f").unwrap_err(),
+            Error::Empty { .. }
+        ));
+        assert!(matches!(
+            parse_csv("# only\n\n", "f").unwrap_err(),
+            Error::Empty { .. }
+        ));
+        assert!(matches!(
+            parse_csv("x,y\n", "f").unwrap_err(),
+            Error::Empty { .. }
+        ));
+        let e = parse_csv("1,1\n1,1\n1,1\n", "f").unwrap_err();
         assert!(matches!(e, Error::ZeroLength { .. }), "{e}");
+        let e = parse_csv("1,1\n", "f").unwrap_err();
+        assert!(matches!(e, Error::TooFewPoints { distinct: 1, .. }), "{e}");
         let e = parse_csv("1,1\n2,2\n1,1\n2,2\n", "f").unwrap_err();
-        assert!(matches!(e, Error::TooFewPoints { distinct: 2, total: 4, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                Error::TooFewPoints {
+                    distinct: 2,
+                    total: 4,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         // A header only counts on the first content line.
         let e = parse_csv("0,0\nx,y\n", "f").unwrap_err();
-        assert!(matches!(e, Error::NotANumber { line: 2, column: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                Error::NotANumber {
+                    line: 2,
+                    column: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 
     #[test]
@@ -343,14 +414,23 @@ mod tests {
         let b = parse_json("{\"points\": [[0,0],[1,0],[1,1]], \"name\": \"x\"}", "j").unwrap();
         assert_eq!(a, b);
         let e = parse_json("[[0,0],[1,\"a\"],[1,1]]", "j.json").unwrap_err();
-        assert!(e.to_string().contains("[1][1]") && e.to_string().contains("\"a\""), "{e}");
+        assert!(
+            e.to_string().contains("[1][1]") && e.to_string().contains("\"a\""),
+            "{e}"
+        );
         let e = parse_json("[[0,0],[1,0,3]]", "j.json").unwrap_err();
         assert!(e.to_string().contains("[1]"), "{e}");
         let e = parse_json("[[0,0],\n[1,0", "j.json").unwrap_err();
         assert!(matches!(e, Error::Json { line: 2, .. }), "{e}");
-        assert!(matches!(parse_json("  ", "j").unwrap_err(), Error::Empty { .. }));
+        assert!(matches!(
+            parse_json("  ", "j").unwrap_err(),
+            Error::Empty { .. }
+        ));
         assert!(parse_json("{\"pts\": []}", "j").is_err());
-        assert!(matches!(parse_json("[]", "j").unwrap_err(), Error::Empty { .. }));
+        assert!(matches!(
+            parse_json("[]", "j").unwrap_err(),
+            Error::Empty { .. }
+        ));
     }
 
     #[test]
@@ -370,7 +450,10 @@ mod tests {
             read_curve(dir.join("a.xyz")).unwrap_err(),
             Error::UnsupportedExtension { .. }
         ));
-        assert!(matches!(read_curve(dir.join("missing.csv")).unwrap_err(), Error::Io { .. }));
+        assert!(matches!(
+            read_curve(dir.join("missing.csv")).unwrap_err(),
+            Error::Io { .. }
+        ));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

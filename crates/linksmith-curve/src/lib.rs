@@ -42,8 +42,8 @@ pub use metrics::{
     ordered_distance_raw_at, ordered_distance_raw_grad,
 };
 pub use preprocess::{
-    Closure, Normalized, Similarity, arc_length, bounding_box, centroid, detect_closed,
-    normalize, partial, resample, resample_into, rms_radius, rotate, smooth,
+    Closure, Normalized, Similarity, arc_length, bounding_box, centroid, detect_closed, normalize,
+    partial, resample, resample_into, rms_radius, rotate, smooth,
 };
 pub use registration::{Registration, RegistrationOptions, register, register_grid_search};
 pub use svg::{parse_svg, parse_svg_path_data};

@@ -71,17 +71,26 @@ impl NearestGrid {
         let n = points.len().max(1);
         let (lo, hi) = crate::preprocess::bounding_box(points).unwrap_or(([0.0; 2], [0.0; 2]));
         let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+        // About two points per cell: for a scattered set that is area / (n / 2); for points
+        // along a curve (the usual case, where most cells are empty) twice the mean spacing
+        // of consecutive points. The smaller wins, within a bound on the cell count.
         let target_cells = (n as f64 / 2.0).max(1.0);
         let mut cell = if w > 0.0 && h > 0.0 {
             (w * h / target_cells).sqrt()
         } else {
             w.max(h) / target_cells
         };
+        if points.len() > 1 {
+            let spacing = crate::preprocess::arc_length(points, false) / (points.len() - 1) as f64;
+            if spacing > 0.0 {
+                cell = cell.min(2.0 * spacing);
+            }
+        }
         if !(cell.is_finite() && cell > 0.0) {
             cell = 1.0;
         }
         // Keep the cell count bounded for very elongated sets.
-        let max_cells = 4 * n + 16;
+        let max_cells = 16 * n + 16;
         loop {
             let nx = (w / cell).floor() as usize + 1;
             let ny = (h / cell).floor() as usize + 1;
@@ -446,7 +455,11 @@ pub fn ordered_distance_raw_grad(
     grad_b: &mut [[f64; 2]],
 ) -> Result<f64> {
     check_equal("the ordered distance", a.len(), b.len())?;
-    check_equal("the ordered-distance gradient buffer", b.len(), grad_b.len())?;
+    check_equal(
+        "the ordered-distance gradient buffer",
+        b.len(),
+        grad_b.len(),
+    )?;
     let n = a.len();
     let w = 2.0 / n as f64;
     let mut sum = 0.0;
@@ -642,18 +655,27 @@ fn centred_energy(points: &[[f64; 2]], c: [f64; 2]) -> f64 {
 // Open target against part of a closed path
 // ---------------------------------------------------------------------------------------
 
+/// The shortest sub-arc [`best_sub_arc`] accepts, as a fraction of the loop (it resamples the
+/// loop to about `M / fraction` points).
+pub const MIN_LENGTH_FRACTION: f64 = 1e-3;
+
 /// Options of [`best_sub_arc`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct SubArcOptions {
     /// Sub-arc lengths tried, as fractions of the closed path's arc length, each in
-    /// `(0, 1]`. Default: 0.10, 0.15, ..., 1.00 (19 values).
+    /// `[MIN_LENGTH_FRACTION, 1]`. Default: 0.10, 0.15, ..., 1.00 (19 values).
     pub length_fractions: Vec<f64>,
+    /// Refinement rounds after the grid: each tries 10 lengths around the best so far at a
+    /// fifth of the previous spacing (the first spacing is the grid's smallest gap, or 0.05).
+    /// Default 2 (final resolution 0.002 with the default grid).
+    pub refinements: usize,
 }
 
 impl Default for SubArcOptions {
     fn default() -> Self {
         Self {
             length_fractions: (2..=20).map(|k| k as f64 * 0.05).collect(),
+            refinements: 2,
         }
     }
 }
@@ -682,6 +704,59 @@ pub struct SubArcMatch {
     pub points: Vec<[f64; 2]>,
 }
 
+/// Best window for one loop resolution `k`: `(raw, start, reversed)`.
+fn score_windows(
+    planner: &mut FftPlanner<f64>,
+    target: &[[f64; 2]],
+    centre: [f64; 2],
+    path: &[[f64; 2]],
+    k: usize,
+) -> (f64, usize, bool) {
+    let m = target.len();
+    let samples = resample(path, k, true);
+    let fft = planner.plan_fft_forward(k);
+    let ifft = planner.plan_fft_inverse(k);
+    let zero = Complex64::new(0.0, 0.0);
+    // Centre on the target's mean to keep cancellation small.
+    let mut za = vec![zero; k];
+    for (z, p) in za.iter_mut().zip(target) {
+        *z = Complex64::new(p[0] - centre[0], p[1] - centre[1]);
+    }
+    let energy_a: f64 = za.iter().map(|z| z.norm_sqr()).sum();
+    fft.process(&mut za);
+    let mut best = (f64::INFINITY, 0, false);
+    for reversed in [false, true] {
+        let seq: Vec<Complex64> = (0..k)
+            .map(|j| {
+                let p = samples[if reversed { (k - j) % k } else { j }];
+                Complex64::new(p[0] - centre[0], p[1] - centre[1])
+            })
+            .collect();
+        // Window energies: prefix sums over the sequence repeated twice.
+        let mut prefix = Vec::with_capacity(2 * k + 1);
+        prefix.push(0.0);
+        for j in 0..2 * k {
+            let last = prefix[j];
+            prefix.push(last + seq[j % k].norm_sqr());
+        }
+        let mut zb = seq;
+        fft.process(&mut zb);
+        for (b, a) in zb.iter_mut().zip(&za) {
+            *b *= a.conj();
+        }
+        ifft.process(&mut zb);
+        let inv_k = 1.0 / k as f64;
+        for (s, c) in zb.iter().enumerate() {
+            let window = prefix[s + m] - prefix[s];
+            let raw = (energy_a + window - 2.0 * c.re * inv_k) / m as f64;
+            if raw < best.0 {
+                best = (raw, s, reversed);
+            }
+        }
+    }
+    best
+}
+
 /// Finds the sub-arc of the closed `path` that best matches the open `target` (its `M`
 /// points should be equidistant along its arc length) under the ends-matched ordered
 /// distance.
@@ -691,7 +766,9 @@ pub struct SubArcMatch {
 /// the loop and are themselves an equidistant resampling of that sub-arc. The OD of the
 /// target against the window starting at every one of the `K` samples, in both directions,
 /// comes from one zero-padded FFT cross-correlation plus prefix sums of window energies:
-/// `O(K log K)` per length. The best window is then rescored directly (OD and CD).
+/// `O(K log K)` per length. Lengths: the grid of `options`, then
+/// [`SubArcOptions::refinements`] finer rounds around the best. The best window is then
+/// rescored directly (OD and CD).
 pub fn best_sub_arc(
     target: &[[f64; 2]],
     path: &[[f64; 2]],
@@ -712,63 +789,54 @@ pub fn best_sub_arc(
             reason: "give at least one length fraction",
         });
     }
-    let mut planner = FftPlanner::<f64>::new();
-    let mut best: Option<(f64, usize, usize, bool)> = None; // (raw, K, start, reversed)
-    let ca = crate::preprocess::centroid(target);
     for &f in &options.length_fractions {
-        if !(f > 0.0 && f <= 1.0) {
+        if !(MIN_LENGTH_FRACTION..=1.0).contains(&f) {
             return Err(Error::InvalidArgument {
                 name: "length fraction",
                 value: format!("{f}"),
-                reason: "must be in (0, 1]",
+                reason: "must be in [0.001, 1]",
             });
         }
-        let k = (((m - 1) as f64 / f).round() as usize).max(m);
-        let samples = resample(path, k, true);
-        let fft = planner.plan_fft_forward(k);
-        let ifft = planner.plan_fft_inverse(k);
-        let zero = Complex64::new(0.0, 0.0);
-        // Centre on the target's mean to keep cancellation small.
-        let mut za = vec![zero; k];
-        for (z, p) in za.iter_mut().zip(target) {
-            *z = Complex64::new(p[0] - ca[0], p[1] - ca[1]);
+    }
+    let loop_points = |f: f64| (((m - 1) as f64 / f).round() as usize).max(m);
+    let mut planner = FftPlanner::<f64>::new();
+    let centre = crate::preprocess::centroid(target);
+    // (raw, fraction, K, start, reversed)
+    let mut best = (f64::INFINITY, 1.0, m, 0usize, false);
+    let mut tried = std::collections::HashSet::new();
+    let mut consider = |f: f64, best: &mut (f64, f64, usize, usize, bool)| {
+        let k = loop_points(f);
+        if tried.insert(k) {
+            let (raw, s, reversed) = score_windows(&mut planner, target, centre, path, k);
+            if raw < best.0 {
+                *best = (raw, f, k, s, reversed);
+            }
         }
-        let energy_a: f64 = za.iter().map(|z| z.norm_sqr()).sum();
-        fft.process(&mut za);
-        for reversed in [false, true] {
-            let seq: Vec<Complex64> = (0..k)
-                .map(|j| {
-                    let idx = if reversed { (k - j) % k } else { j };
-                    let p = samples[idx];
-                    Complex64::new(p[0] - ca[0], p[1] - ca[1])
-                })
-                .collect();
-            // Window energies: prefix sums over the sequence repeated twice.
-            let mut prefix = Vec::with_capacity(2 * k + 1);
-            prefix.push(0.0);
-            for j in 0..2 * k {
-                let last = prefix[j];
-                prefix.push(last + seq[j % k].norm_sqr());
-            }
-            let mut zb = seq;
-            fft.process(&mut zb);
-            for (b, a) in zb.iter_mut().zip(&za) {
-                *b *= a.conj();
-            }
-            ifft.process(&mut zb);
-            let inv_k = 1.0 / k as f64;
-            for (s, c) in zb.iter().enumerate() {
-                let window = prefix[s + m] - prefix[s];
-                let raw = (energy_a + window - 2.0 * c.re * inv_k) / m as f64;
-                if best.is_none_or(|b| raw < b.0) {
-                    best = Some((raw, k, s, reversed));
-                }
+    };
+    for &f in &options.length_fractions {
+        consider(f, &mut best);
+    }
+    let mut sorted = options.length_fractions.clone();
+    sorted.sort_by(f64::total_cmp);
+    let mut spacing = sorted
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&d| d > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    if !spacing.is_finite() {
+        spacing = 0.05;
+    }
+    for _ in 0..options.refinements {
+        spacing /= 5.0;
+        let centre_fraction = best.1;
+        for step in -5i32..=5 {
+            let f = centre_fraction + step as f64 * spacing;
+            if (MIN_LENGTH_FRACTION..=1.0).contains(&f) && step != 0 {
+                consider(f, &mut best);
             }
         }
     }
-    let Some((_, k, s, reversed)) = best else {
-        unreachable!("at least one length fraction was scored")
-    };
+    let (_, _, k, s, reversed) = best;
     let samples = resample(path, k, true);
     let points: Vec<[f64; 2]> = (0..m)
         .map(|i| {
@@ -892,9 +960,13 @@ mod tests {
         let mut arc = resample(&partial(&loop_, 0.2, 0.3, true).unwrap(), 300, false);
         arc.reverse();
         let found = best_sub_arc(&arc, &loop_, &SubArcOptions::default()).unwrap();
-        assert!((found.length_fraction - 0.3).abs() < 0.01, "{found:?}");
+        assert!((found.length_fraction - 0.3).abs() < 0.003, "{found:?}");
         assert!(found.reversed);
-        assert!((found.start_fraction - 0.5).abs() < 0.01, "{}", found.start_fraction);
+        assert!(
+            (found.start_fraction - 0.5).abs() < 0.01,
+            "{}",
+            found.start_fraction
+        );
         assert!(found.od < 1e-3, "{}", found.od);
         assert!(found.cd < 1e-2);
     }
@@ -915,12 +987,16 @@ mod tests {
                 minus[j][c] -= h;
                 let fd = (chamfer_distance(&target, &plus) - chamfer_distance(&target, &minus))
                     / (2.0 * h);
-                assert!((fd - grad[j][c]).abs() < 1e-6, "cd {j} {c}: {fd} vs {}", grad[j][c]);
+                assert!(
+                    (fd - grad[j][c]).abs() < 1e-6,
+                    "cd {j} {c}: {fd} vs {}",
+                    grad[j][c]
+                );
             }
         }
         let od = ordered_distance(&target, &path).unwrap();
-        let raw = ordered_distance_raw_grad(&target, &path, od.shift, od.reversed, &mut grad)
-            .unwrap();
+        let raw =
+            ordered_distance_raw_grad(&target, &path, od.shift, od.reversed, &mut grad).unwrap();
         assert!((raw - od.raw).abs() < 1e-12);
         for j in 0..40 {
             for c in 0..2 {
@@ -930,7 +1006,11 @@ mod tests {
                 minus[j][c] -= h;
                 let f = |p: &[[f64; 2]]| ordered_distance(&target, p).unwrap().raw;
                 let fd = (f(&plus) - f(&minus)) / (2.0 * h);
-                assert!((fd - grad[j][c]).abs() < 1e-6, "od {j} {c}: {fd} vs {}", grad[j][c]);
+                assert!(
+                    (fd - grad[j][c]).abs() < 1e-6,
+                    "od {j} {c}: {fd} vs {}",
+                    grad[j][c]
+                );
             }
         }
     }

@@ -89,7 +89,11 @@ pub fn resample_into(points: &[[f64; 2]], closed: bool, out: &mut [[f64; 2]]) {
     }
     // numpy.linspace(0, L, num): step = L / (num - 1), sample i = i * step, last = L.
     let num = if closed { n + 1 } else { n };
-    let step = if num > 1 { total / (num - 1) as f64 } else { 0.0 };
+    let step = if num > 1 {
+        total / (num - 1) as f64
+    } else {
+        0.0
+    };
     let mut segment = 0; // current segment: vertex(segment) .. vertex(segment + 1)
     let mut start = 0.0; // arc length at vertex(segment)
     let mut seg_len = distance(vertex(0), vertex(1));
@@ -327,7 +331,12 @@ pub fn smooth(points: &[[f64; 2]], harmonics: usize, closed: bool) -> Vec<[f64; 
     let keep = if closed {
         harmonics
     } else {
-        signal.extend(points[1..n - 1].iter().rev().map(|p| Complex64::new(p[0], p[1])));
+        signal.extend(
+            points[1..n - 1]
+                .iter()
+                .rev()
+                .map(|p| Complex64::new(p[0], p[1])),
+        );
         2 * harmonics
     };
     let len = signal.len();
@@ -470,8 +479,8 @@ pub fn partial(
     let laps = if closed && s1 > total { 2 } else { 1 };
     for lap in 0..laps {
         let offset = lap as f64 * total;
-        for k in 0..vertices {
-            let s = d[k] + offset;
+        for (k, &length) in d.iter().enumerate() {
+            let s = length + offset;
             if s > s0 && s < s1 {
                 // Skip the closing vertex's duplicate of the first one on the second lap.
                 if lap == 1 && k == 0 {
@@ -590,7 +599,12 @@ mod tests {
         let noisy: Vec<[f64; 2]> = clean
             .iter()
             .enumerate()
-            .map(|(i, p)| [p[0] + 0.05 * (i as f64 * 2.7).sin(), p[1] + 0.05 * (i as f64 * 1.3).cos()])
+            .map(|(i, p)| {
+                [
+                    p[0] + 0.05 * (i as f64 * 2.7).sin(),
+                    p[1] + 0.05 * (i as f64 * 1.3).cos(),
+                ]
+            })
             .collect();
         let smooth_clean = smooth(&clean, 7, true);
         for (a, b) in smooth_clean.iter().zip(&clean) {

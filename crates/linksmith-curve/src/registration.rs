@@ -100,7 +100,11 @@ fn check_inputs(target: &[[f64; 2]], traced: &[[f64; 2]]) -> Result<()> {
     if rms_radius(target) <= 0.0 || rms_radius(traced) <= 0.0 {
         return Err(Error::InvalidArgument {
             name: "curve size",
-            value: format!("{} (target), {} (traced)", rms_radius(target), rms_radius(traced)),
+            value: format!(
+                "{} (target), {} (traced)",
+                rms_radius(target),
+                rms_radius(traced)
+            ),
             reason: "registration needs two curves of positive size",
         });
     }

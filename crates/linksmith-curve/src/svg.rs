@@ -73,7 +73,10 @@ fn first_path_data(text: &str) -> Option<String> {
                 break;
             }
             let name_start = k;
-            while k < bytes.len() && !matches!(bytes[k], b'=' | b'>' | b'/') && !bytes[k].is_ascii_whitespace() {
+            while k < bytes.len()
+                && !matches!(bytes[k], b'=' | b'>' | b'/')
+                && !bytes[k].is_ascii_whitespace()
+            {
                 k += 1;
             }
             let name = &rest[name_start..k];
@@ -288,7 +291,11 @@ fn sample_arc(
     }
     let num = rx * rx * ry * ry - rx * rx * y1p * y1p - ry * ry * x1p * x1p;
     let den = rx * rx * y1p * y1p + ry * ry * x1p * x1p;
-    let mut coef = if den > 0.0 { (num / den).max(0.0).sqrt() } else { 0.0 };
+    let mut coef = if den > 0.0 {
+        (num / den).max(0.0).sqrt()
+    } else {
+        0.0
+    };
     if large_arc == sweep {
         coef = -coef;
     }
@@ -367,7 +374,9 @@ fn path_data_to_points(d: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
                     return Err(lexer.syntax(start, "path data must start with M or m".into()));
                 }
                 Some(b'Z' | b'z') => {
-                    return Err(lexer.syntax(start, "a number after Z needs a command first".into()));
+                    return Err(
+                        lexer.syntax(start, "a number after Z needs a command first".into())
+                    );
                 }
                 Some(b'M') => b'L',
                 Some(b'm') => b'l',
@@ -455,7 +464,7 @@ fn path_data_to_points(d: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
                 ends_closed = true;
             }
         }
-        if cmd.to_ascii_uppercase() != b'Z' {
+        if !cmd.eq_ignore_ascii_case(&b'Z') {
             ends_closed = false;
         }
         last_cubic = cubic_control;
@@ -532,7 +541,14 @@ mod tests {
     fn errors() {
         let e = parse_svg_path_data("M0 0 L10 0 R 5 5").unwrap_err();
         assert!(
-            matches!(e, Error::UnsupportedSvgCommand { command: 'R', position: 12, .. }),
+            matches!(
+                e,
+                Error::UnsupportedSvgCommand {
+                    command: 'R',
+                    position: 12,
+                    ..
+                }
+            ),
             "{e}"
         );
         assert!(e.to_string().contains("'R'"));
@@ -548,9 +564,12 @@ mod tests {
             parse_svg_path_data("M0 0 A1 1 0 2 0 1 1").unwrap_err(),
             Error::SvgSyntax { .. }
         ));
-        assert!(matches!(parse_svg_path_data("  ").unwrap_err(), Error::Empty { .. }));
         assert!(matches!(
-            parse_svg_path_data("M1 1 L1 1").unwrap_err(),
+            parse_svg_path_data("  ").unwrap_err(),
+            Error::Empty { .. }
+        ));
+        assert!(matches!(
+            parse_svg_path_data("M1 1 L1 1 1 1").unwrap_err(),
             Error::ZeroLength { .. }
         ));
         assert!(matches!(

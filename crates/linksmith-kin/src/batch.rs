@@ -6,9 +6,7 @@ use linksmith_mech::Mechanism;
 use rayon::prelude::*;
 
 use crate::linkage::Linkage;
-use crate::solver::{
-    Adjoint, Assembly, CrankAngles, Trajectories, simulate, value_and_gradient,
-};
+use crate::solver::{Adjoint, Assembly, CrankAngles, Trajectories, simulate, value_and_gradient};
 
 /// How a batch is spread over threads. Both give bit-identical results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -62,20 +60,50 @@ impl Batch {
     }
 }
 
-/// Simulates every member over `angles`.
+/// Simulates every member over `angles` and returns its paths.
 pub fn simulate_batch(
     batch: &Batch,
     angles: &CrankAngles,
     parallelism: Parallelism,
 ) -> Vec<(Trajectories, Assembly)> {
-    let run = |item: &BatchItem| {
-        let mut out = Trajectories::default();
-        let assembly = simulate(&item.linkage, &item.positions, angles, &mut out);
-        (out, assembly)
+    simulate_batch_map(batch, angles, parallelism, |_, paths, assembly| {
+        (paths.clone(), assembly)
+    })
+}
+
+/// Simulates every member and maps its paths through `f` (member index, paths, outcome),
+/// reusing one path buffer per thread: the way to score many mechanisms without keeping
+/// or reallocating their full trajectories.
+pub fn simulate_batch_map<R, F>(
+    batch: &Batch,
+    angles: &CrankAngles,
+    parallelism: Parallelism,
+    f: F,
+) -> Vec<R>
+where
+    R: Send,
+    F: Fn(usize, &Trajectories, Assembly) -> R + Sync,
+{
+    let run = |out: &mut Trajectories, (index, item): (usize, &BatchItem)| {
+        let assembly = simulate(&item.linkage, &item.positions, angles, out);
+        f(index, out, assembly)
     };
     match parallelism {
-        Parallelism::Sequential => batch.items.iter().map(run).collect(),
-        Parallelism::Rayon => batch.items.par_iter().map(run).collect(),
+        Parallelism::Sequential => {
+            let mut out = Trajectories::default();
+            batch
+                .items
+                .iter()
+                .enumerate()
+                .map(|pair| run(&mut out, pair))
+                .collect()
+        }
+        Parallelism::Rayon => batch
+            .items
+            .par_iter()
+            .enumerate()
+            .map_init(Trajectories::default, run)
+            .collect(),
     }
 }
 

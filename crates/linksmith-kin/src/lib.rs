@@ -22,7 +22,7 @@
 //! - [`Trajectories`]: joint-major positions (`x[joint][t]`, `y[joint][t]`), reused between calls.
 //! - [`simulate`] (forward) and [`Adjoint`] + [`backward`] (reverse mode: one sweep per
 //!   mechanism over all angles); [`value_and_gradient`] wraps both around a loss closure.
-//! - [`Batch`] with [`simulate_batch`] / [`gradient_batch`]: many mechanisms of any sizes,
+//! - [`Batch`] with [`simulate_batch`], [`simulate_batch_map`] and [`gradient_batch`]: many mechanisms of any sizes,
 //!   in parallel over mechanisms with rayon or sequentially, with identical results.
 //!
 //! ```
@@ -48,7 +48,9 @@ mod linkage;
 pub mod random;
 mod solver;
 
-pub use batch::{Batch, Parallelism, gradient_batch, simulate_batch};
+pub use batch::{
+    Batch, BatchItem, Parallelism, gradient_batch, simulate_batch, simulate_batch_map,
+};
 pub use linkage::Linkage;
 pub use solver::{
     Adjoint, Assembly, CrankAngles, Lock, Trajectories, backward, simulate, value_and_gradient,

@@ -53,7 +53,9 @@ pub fn random_mechanism(rng: &mut impl Rng, options: RandomOptions) -> Mechanism
         while positions.len() < n {
             let k = positions.len();
             let remaining = n - k;
-            if remaining >= 2 && unused_ground.is_none() && rng.random_bool(options.ground_probability)
+            if remaining >= 2
+                && unused_ground.is_none()
+                && rng.random_bool(options.ground_probability)
             {
                 ground.push(true);
                 positions.push(random_point(rng));

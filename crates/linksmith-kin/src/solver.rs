@@ -153,6 +153,9 @@ pub struct Adjoint {
     slot_of: Vec<usize>,
     x: Vec<f64>,
     y: Vec<f64>,
+    /// Per-angle link-length adjoints of the step being swept (scratch).
+    a2_bar: Vec<f64>,
+    b2_bar: Vec<f64>,
 }
 
 impl Adjoint {
@@ -166,6 +169,8 @@ impl Adjoint {
         self.x.resize(len, 0.0);
         self.y.clear();
         self.y.resize(len, 0.0);
+        self.a2_bar.resize(steps, 0.0);
+        self.b2_bar.resize(steps, 0.0);
     }
 
     /// `dL/dx` and `dL/dy` of `joint` at each crank angle, to be filled (accumulate: they
@@ -290,7 +295,7 @@ fn place_kernel(p: Parents<'_>, xk: &mut [f64], yk: &mut [f64], c: StepConstants
         let inv = 1.0 / (dx * dx + dy * dy);
         let a = 0.5 + half_q * inv;
         let h2 = c.a2 * inv - a * a;
-        bad |= !(h2 >= 0.0);
+        bad |= h2.is_nan() || h2 < 0.0;
         let h = c.side * h2.max(0.0).sqrt();
         xk[t] = xi[t] + a * dx - h * dy;
         yk[t] = yi[t] + a * dy + h * dx;
@@ -336,7 +341,7 @@ fn first_lock(
             let inv = 1.0 / (dx * dx + dy * dy);
             let a = 0.5 + 0.5 * (c.a2 - c.b2) * inv;
             let h2 = c.a2 * inv - a * a;
-            if !(h2 >= 0.0) {
+            if h2.is_nan() || h2 < 0.0 {
                 best = Some((t, step.joints[0]));
                 break;
             }
@@ -395,13 +400,22 @@ pub fn backward(
         let (below_y, above_y) = adjoint.y.split_at_mut(k * steps);
         let (axi, axj) = two_slots(below_x, i, j, steps);
         let (ayi, ayj) = two_slots(below_y, i, j, steps);
-        let (a2_bar, b2_bar) = unplace(
+        unplace(
             parents,
             &above_x[..steps],
             &above_y[..steps],
-            ParentAdjoints { axi, ayi, axj, ayj },
+            ParentAdjoints {
+                axi,
+                ayi,
+                axj,
+                ayj,
+                a2_bar: &mut adjoint.a2_bar,
+                b2_bar: &mut adjoint.b2_bar,
+            },
             c,
         );
+        let a2_bar = lane_sum(&adjoint.a2_bar);
+        let b2_bar = lane_sum(&adjoint.b2_bar);
         let [jk, ji, jj] = step.joints;
         let (pk, pi, pj) = (positions[jk], positions[ji], positions[jj]);
         for d in 0..2 {
@@ -454,6 +468,8 @@ struct ParentAdjoints<'a> {
     ayi: &'a mut [f64],
     axj: &'a mut [f64],
     ayj: &'a mut [f64],
+    a2_bar: &'a mut [f64],
+    b2_bar: &'a mut [f64],
 }
 
 const LANES: usize = 4;
@@ -464,8 +480,8 @@ fn lane_sum(values: &[f64]) -> f64 {
     let chunks = values.chunks_exact(LANES);
     let rest = chunks.remainder();
     for chunk in chunks {
-        for l in 0..LANES {
-            acc[l] += chunk[l];
+        for (lane, value) in acc.iter_mut().zip(chunk) {
+            *lane += value;
         }
     }
     let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
@@ -482,9 +498,9 @@ fn lane_dot2(a: &[f64], b: &[f64], c: &[f64], d: &[f64]) -> f64 {
     let mut acc = [0.0; LANES];
     let full = n - n % LANES;
     for base in (0..full).step_by(LANES) {
-        for l in 0..LANES {
-            let t = base + l;
-            acc[l] += a[t] * b[t] + c[t] * d[t];
+        for (lane, value) in acc.iter_mut().enumerate() {
+            let t = base + lane;
+            *value += a[t] * b[t] + c[t] * d[t];
         }
     }
     let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
@@ -494,8 +510,9 @@ fn lane_dot2(a: &[f64], b: &[f64], c: &[f64], d: &[f64]) -> f64 {
     total
 }
 
-/// Adjoint of [`place_kernel`] at every angle: pushes `dL/dX_k` to the parents and returns
-/// `(dL/d|ik|^2, dL/d|jk|^2)` summed over the angles.
+/// Adjoint of [`place_kernel`] at every angle: pushes `dL/dX_k` to the parents and writes
+/// the per-angle `dL/d|ik|^2` and `dL/d|jk|^2` into `a2_bar`, `b2_bar` (summed by the caller,
+/// so this loop has no reduction and vectorises).
 #[inline(always)]
 fn unplace_kernel(
     p: Parents<'_>,
@@ -503,17 +520,15 @@ fn unplace_kernel(
     gy: &[f64],
     out: ParentAdjoints<'_>,
     c: StepConstants,
-) -> (f64, f64) {
+) {
     let n = gx.len();
     let (xi, yi, xj, yj) = (&p.xi[..n], &p.yi[..n], &p.xj[..n], &p.yj[..n]);
     let gy = &gy[..n];
     let (axi, ayi) = (&mut out.axi[..n], &mut out.ayi[..n]);
     let (axj, ayj) = (&mut out.axj[..n], &mut out.ayj[..n]);
+    let (a2_bar, b2_bar) = (&mut out.a2_bar[..n], &mut out.b2_bar[..n]);
     let half_q = 0.5 * (c.a2 - c.b2);
-    let mut a2_acc = [0.0; LANES];
-    let mut b2_acc = [0.0; LANES];
-    let full = n - n % LANES;
-    let mut body = |t: usize, lane: usize| {
+    for t in 0..n {
         let dx = xj[t] - xi[t];
         let dy = yj[t] - yi[t];
         let inv = 1.0 / (dx * dx + dy * dy);
@@ -527,8 +542,8 @@ fn unplace_kernel(
         let a_bar = gxt * dx + gyt * dy - h_bar * a * 2.0 * half_over_h;
         let inv_bar = a_bar * half_q + h_bar * c.a2 * half_over_h;
         let l2_bar2 = -2.0 * inv_bar * inv * inv;
-        a2_acc[lane] += (h_bar * half_over_h + 0.5 * a_bar) * inv;
-        b2_acc[lane] -= 0.5 * a_bar * inv;
+        a2_bar[t] = (h_bar * half_over_h + 0.5 * a_bar) * inv;
+        b2_bar[t] = -0.5 * a_bar * inv;
         let sh = c.side * h;
         let dbx = a * gxt + sh * gyt + l2_bar2 * dx;
         let dby = a * gyt - sh * gxt + l2_bar2 * dy;
@@ -536,40 +551,16 @@ fn unplace_kernel(
         ayi[t] += gyt - dby;
         axj[t] += dbx;
         ayj[t] += dby;
-    };
-    for base in (0..full).step_by(LANES) {
-        for lane in 0..LANES {
-            body(base + lane, lane);
-        }
     }
-    for t in full..n {
-        body(t, 0);
-    }
-    (
-        (a2_acc[0] + a2_acc[1]) + (a2_acc[2] + a2_acc[3]),
-        (b2_acc[0] + b2_acc[1]) + (b2_acc[2] + b2_acc[3]),
-    )
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn unplace_avx2(
-    p: Parents<'_>,
-    gx: &[f64],
-    gy: &[f64],
-    out: ParentAdjoints<'_>,
-    c: StepConstants,
-) -> (f64, f64) {
+fn unplace_avx2(p: Parents<'_>, gx: &[f64], gy: &[f64], out: ParentAdjoints<'_>, c: StepConstants) {
     unplace_kernel(p, gx, gy, out, c)
 }
 
-fn unplace(
-    p: Parents<'_>,
-    gx: &[f64],
-    gy: &[f64],
-    out: ParentAdjoints<'_>,
-    c: StepConstants,
-) -> (f64, f64) {
+fn unplace(p: Parents<'_>, gx: &[f64], gy: &[f64], out: ParentAdjoints<'_>, c: StepConstants) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2, checked just above.

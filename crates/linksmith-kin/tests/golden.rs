@@ -11,7 +11,10 @@ use ndarray_npy::NpzReader;
 
 /// The shared benchmarks directory, or `None` (test skipped) outside CI when it is absent.
 fn benchmarks() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/benchmarks"));
+    let dir = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/benchmarks"
+    ));
     if dir.is_dir() {
         Some(dir)
     } else if std::env::var_os("CI").is_some() {
@@ -34,7 +37,8 @@ fn alphabet_solutions_reproduce_target_paths() {
         let letter = solution["letter"].as_str().unwrap();
         let mechanism =
             Mechanism::from_json_str(&solution["mechanism"].to_string(), letter).unwrap();
-        let range: Vec<f64> = serde_json::from_value(solution["crank_angle_range"].clone()).unwrap();
+        let range: Vec<f64> =
+            serde_json::from_value(solution["crank_angle_range"].clone()).unwrap();
         let expected: Vec<[f64; 2]> =
             serde_json::from_value(solution["target_path"].clone()).unwrap();
         let angles = CrankAngles::linspace(range[0], range[1], expected.len());

@@ -52,7 +52,12 @@ fn shuffled_mechanism(seed: u64, joints: usize) -> Mechanism {
 }
 
 /// A smooth loss on the target's path and one other moving joint's path.
-fn loss_of(paths: &Trajectories, target: usize, other: usize, adjoint: Option<&mut Adjoint>) -> f64 {
+fn loss_of(
+    paths: &Trajectories,
+    target: usize,
+    other: usize,
+    adjoint: Option<&mut Adjoint>,
+) -> f64 {
     let mut value = 0.0;
     let mut grads = Vec::new();
     for (weight, joint) in [(1.0, target), (0.3, other)] {
@@ -61,7 +66,8 @@ fn loss_of(paths: &Trajectories, target: usize, other: usize, adjoint: Option<&m
         let mut gy = vec![0.0; x.len()];
         for t in 0..x.len() {
             let w = (t as f64 * 0.37).sin();
-            value += weight * (w * x[t] + 0.5 * x[t] * x[t] + x[t] * y[t] - 0.25 * y[t] * y[t] * y[t]);
+            value +=
+                weight * (w * x[t] + 0.5 * x[t] * x[t] + x[t] * y[t] - 0.25 * y[t] * y[t] * y[t]);
             gx[t] = weight * (w + x[t] + y[t]);
             gy[t] = weight * (x[t] - 0.75 * y[t] * y[t]);
         }
@@ -241,8 +247,20 @@ fn coinciding_parents_lock_without_nan() {
 #[test]
 fn generator_is_deterministic_and_valid() {
     for joints in [4, 8, 14, 20] {
-        let a = random_mechanism(&mut ChaCha8Rng::seed_from_u64(7), RandomOptions { joints, ..Default::default() });
-        let b = random_mechanism(&mut ChaCha8Rng::seed_from_u64(7), RandomOptions { joints, ..Default::default() });
+        let a = random_mechanism(
+            &mut ChaCha8Rng::seed_from_u64(7),
+            RandomOptions {
+                joints,
+                ..Default::default()
+            },
+        );
+        let b = random_mechanism(
+            &mut ChaCha8Rng::seed_from_u64(7),
+            RandomOptions {
+                joints,
+                ..Default::default()
+            },
+        );
         assert_eq!(a, b);
         assert_eq!(a.joint_count(), joints);
         let linkage = Linkage::new(&a);

@@ -23,6 +23,12 @@ pub enum Error {
         source_name: String,
         message: String,
     },
+    #[error("{source_name}: {error}")]
+    Invalid {
+        source_name: String,
+        #[source]
+        error: Box<Error>,
+    },
     #[error("the mechanism has no joints")]
     Empty,
     #[error("the mechanism has {count} joints; at most {max} are supported")]
@@ -54,7 +60,9 @@ pub enum Error {
         x: f64,
         y: f64,
     },
-    #[error("link {link} ({i}-{j}) joins two ground joints; fixed links belong to the frame, leave them out")]
+    #[error(
+        "link {link} ({i}-{j}) joins two ground joints; fixed links belong to the frame, leave them out"
+    )]
     GroundLink { link: usize, i: usize, j: usize },
     #[error("joint {joint} has no links")]
     IsolatedJoint { joint: usize },
@@ -68,7 +76,9 @@ pub enum Error {
     CrankNotLinked { pivot: usize, tip: usize },
     #[error("target joint {target} is a ground joint; it does not move")]
     TargetGround { target: usize },
-    #[error("target joint {target} does not move with the crank (it is rigidly attached to the frame)")]
+    #[error(
+        "target joint {target} does not move with the crank (it is rigidly attached to the frame)"
+    )]
     TargetStatic { target: usize },
     #[error(
         "joint {joint} cannot be solved joint-by-joint from two known neighbours (it has {known} known neighbour(s) when no other joint can be solved); the mechanism has more than one degree of freedom or needs a simultaneous solve{others}"
@@ -91,7 +101,11 @@ pub enum Error {
         y: f64,
     },
     #[error("crank angle range [{start}, {end}] is invalid: {reason}")]
-    CrankRange { start: f64, end: f64, reason: String },
+    CrankRange {
+        start: f64,
+        end: f64,
+        reason: String,
+    },
 }
 
 /// Result with this crate's [`Error`].

@@ -30,5 +30,5 @@ mod mechanism;
 mod solve;
 
 pub use error::{Error, Result};
-pub use mechanism::{Crank, Mechanism, MechanismJson, MAX_JOINTS};
+pub use mechanism::{Crank, MAX_JOINTS, Mechanism, MechanismJson};
 pub use solve::{SolveOrder, SolveStep};

@@ -78,9 +78,8 @@ impl LinksArrays {
             crank_angle_range: None,
             extra: Default::default(),
         };
-        Mechanism::new(spec).map_err(|error| {
-            arrays_error(source_name, format!("mechanism {index}: {error}"))
-        })
+        Mechanism::new(spec)
+            .map_err(|error| arrays_error(source_name, format!("mechanism {index}: {error}")))
     }
 
     /// All mechanisms, validated.
@@ -255,7 +254,10 @@ impl LinksArrays {
             Some(counts) => {
                 return Err(arrays_error(
                     name,
-                    format!("n_joints has {} entries for {count} mechanisms", counts.len()),
+                    format!(
+                        "n_joints has {} entries for {count} mechanisms",
+                        counts.len()
+                    ),
                 ));
             }
             // Padding joints are unconnected: the real count ends at the last linked joint.
@@ -370,6 +372,10 @@ mod tests {
         )
         .unwrap();
         let error = LinksArrays::from_mechanisms(&[reversed], 20).unwrap_err();
-        assert!(error.to_string().contains("crank must be joint 0 -> joint 1"));
+        assert!(
+            error
+                .to_string()
+                .contains("crank must be joint 0 -> joint 1")
+        );
     }
 }

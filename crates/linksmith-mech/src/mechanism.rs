@@ -75,7 +75,10 @@ impl Mechanism {
             source_name: source_name.to_string(),
             source,
         })?;
-        Self::new(spec)
+        Self::new(spec).map_err(|error| Error::Invalid {
+            source_name: source_name.to_string(),
+            error: Box::new(error),
+        })
     }
 
     /// Reads and validates a mechanism JSON file.
@@ -422,7 +425,10 @@ mod tests {
         let mut s = four_bar();
         s.edges.push([3, 1]);
         let e = error_of(s);
-        assert!(e.contains("links 1 and 3 both connect joints 3 and 1"), "{e}");
+        assert!(
+            e.contains("links 1 and 3 both connect joints 3 and 1"),
+            "{e}"
+        );
     }
 
     #[test]
