@@ -28,6 +28,14 @@ enum Command {
     Compare(cmd::compare::Args),
     /// Inspect a target curve.
     Curve(cmd::curve::Args),
+    /// Build, inspect and sample mechanism atlases.
+    Atlas(cmd::atlas::Args),
+    /// Assign links to layers so the mechanism can be built without collisions.
+    Layers(cmd::layers::Args),
+    /// Write what is needed to build a mechanism: layer table, 3-D view, cutting sheets.
+    Build(cmd::build::Args),
+    /// Animate a mechanism (SVG, GIF or PNG).
+    Animate(cmd::animate::Args),
     /// Run a benchmark and print its figures (JSON lines with --json).
     Bench(bench::Args),
 }
@@ -47,6 +55,10 @@ fn main() {
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Compare(args) => cmd::compare::run(args),
         Command::Curve(args) => cmd::curve::run(args),
+        Command::Atlas(args) => cmd::atlas::run(args),
+        Command::Layers(args) => cmd::layers::run(args),
+        Command::Build(args) => cmd::build::run(args),
+        Command::Animate(args) => cmd::animate::run(args),
         Command::Bench(args) => bench::run(args),
     };
     if let Err(error) = result {

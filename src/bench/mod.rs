@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+mod atlas;
 mod metrics;
 mod simulate;
 
@@ -25,6 +26,8 @@ enum BenchName {
     Simulate,
     /// Curve metrics: ordered distance over all shifts and Chamfer distance, FFT vs brute force.
     Metrics,
+    /// Atlas generation: valid mechanisms per second.
+    Atlas,
 }
 
 /// One benchmark figure. `parameters` are flattened into the JSON line.
@@ -71,5 +74,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.name {
         BenchName::Simulate => simulate::run(&reporter, args.quick),
         BenchName::Metrics => metrics::run(&reporter, args.quick),
+        BenchName::Atlas => atlas::run(&reporter, args.quick),
     }
 }

@@ -1,5 +1,9 @@
 //! One module per subcommand; each has an `Args` (clap) and a `run`.
 
+pub mod animate;
+pub mod atlas;
+pub mod build;
 pub mod compare;
 pub mod curve;
+pub mod layers;
 pub mod simulate;

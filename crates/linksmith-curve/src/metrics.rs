@@ -71,26 +71,20 @@ impl NearestGrid {
         let n = points.len().max(1);
         let (lo, hi) = crate::preprocess::bounding_box(points).unwrap_or(([0.0; 2], [0.0; 2]));
         let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
-        // About two points per cell: for a scattered set that is area / (n / 2); for points
-        // along a curve (the usual case, where most cells are empty) twice the mean spacing
-        // of consecutive points. The smaller wins, within a bound on the cell count.
+        // About two points per cell over the bounding box. (Cells sized to the spacing of
+        // points along a curve were tried: queries far from the other curve then search
+        // many rings, which made the 2000-point benchmark 4x slower.)
         let target_cells = (n as f64 / 2.0).max(1.0);
         let mut cell = if w > 0.0 && h > 0.0 {
             (w * h / target_cells).sqrt()
         } else {
             w.max(h) / target_cells
         };
-        if points.len() > 1 {
-            let spacing = crate::preprocess::arc_length(points, false) / (points.len() - 1) as f64;
-            if spacing > 0.0 {
-                cell = cell.min(2.0 * spacing);
-            }
-        }
         if !(cell.is_finite() && cell > 0.0) {
             cell = 1.0;
         }
         // Keep the cell count bounded for very elongated sets.
-        let max_cells = 16 * n + 16;
+        let max_cells = 4 * n + 16;
         loop {
             let nx = (w / cell).floor() as usize + 1;
             let ny = (h / cell).floor() as usize + 1;

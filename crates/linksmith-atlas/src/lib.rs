@@ -1,0 +1,1 @@
+//! The mechanism atlas (being written).

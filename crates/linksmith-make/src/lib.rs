@@ -1,0 +1,1 @@
+//! Manufacturability (being written).
