@@ -42,14 +42,13 @@ enum Command {
 
 fn main() {
     let cli = Cli::parse();
-    if let Some(threads) = cli.threads {
-        if let Err(error) = rayon::ThreadPoolBuilder::new()
+    if let Some(threads) = cli.threads
+        && let Err(error) = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build_global()
-        {
-            eprintln!("error: could not start {threads} worker threads: {error}");
-            std::process::exit(1);
-        }
+    {
+        eprintln!("error: could not start {threads} worker threads: {error}");
+        std::process::exit(1);
     }
     let result = match cli.command {
         Command::Simulate(args) => cmd::simulate::run(args),
