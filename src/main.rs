@@ -22,6 +22,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Design mechanisms whose chosen joint traces a target curve.
+    Synth(cmd::synth::Args),
+    /// Run synthesis on every curve of a benchmark suite and print the paper-style table.
+    Eval(cmd::eval::Args),
     /// Simulate a mechanism through its crank rotation and write every joint's path.
     Simulate(cmd::simulate::Args),
     /// Compare two curves: Chamfer and ordered distance, and the best registration.
@@ -51,6 +55,8 @@ fn main() {
         std::process::exit(1);
     }
     let result = match cli.command {
+        Command::Synth(args) => cmd::synth::run(args),
+        Command::Eval(args) => cmd::eval::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Compare(args) => cmd::compare::run(args),
         Command::Curve(args) => cmd::curve::run(args),

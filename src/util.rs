@@ -58,3 +58,22 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
         other => other.map_err(Into::into),
     }
 }
+
+/// A flag set when the user presses Ctrl-C (the handler is installed on first use), so long
+/// work can stop cleanly and leave no half-written output.
+pub fn cancel_flag() -> &'static std::sync::atomic::AtomicBool {
+    static FLAG: std::sync::OnceLock<&'static std::sync::atomic::AtomicBool> =
+        std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag: &'static std::sync::atomic::AtomicBool =
+            Box::leak(Box::new(std::sync::atomic::AtomicBool::new(false)));
+        // A second Ctrl-C while stopping exits at once.
+        let _ = ctrlc::set_handler(move || {
+            if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+            eprintln!("\nstopping (Ctrl-C again to quit now)...");
+        });
+        flag
+    })
+}

@@ -5,5 +5,7 @@ pub mod atlas;
 pub mod build;
 pub mod compare;
 pub mod curve;
+pub mod eval;
 pub mod layers;
 pub mod simulate;
+pub mod synth;

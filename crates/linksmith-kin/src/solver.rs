@@ -173,6 +173,15 @@ impl Adjoint {
         self.b2_bar.resize(steps, 0.0);
     }
 
+    /// `dL/dx` and `dL/dy` of `joint` at each crank angle. After [`backward`], the crank
+    /// tip's entries hold the total derivative with respect to its position, from which the
+    /// derivative with respect to each crank angle follows.
+    pub fn joint(&self, joint: usize) -> (&[f64], &[f64]) {
+        let base = self.slot_of[joint] * self.steps;
+        let range = base..base + self.steps;
+        (&self.x[range.clone()], &self.y[range])
+    }
+
     /// `dL/dx` and `dL/dy` of `joint` at each crank angle, to be filled (accumulate: they
     /// start at zero).
     pub fn joint_mut(&mut self, joint: usize) -> (&mut [f64], &mut [f64]) {

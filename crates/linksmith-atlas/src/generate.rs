@@ -1,0 +1,680 @@
+//! Generating an atlas on disk: options, the parallel chunk pipeline, sharded atomic
+//! writing, near-duplicate removal, progress, cancellation and resuming.
+//!
+//! Chunks of [`CHUNK_SIZE`] mechanisms are generated in parallel in windows and consumed in
+//! chunk order, so the result depends only on the options (seed included), never on the
+//! thread count. A shard is a fixed range of chunks ([`GenerateOptions::chunks_per_shard`]);
+//! each is written into a temporary directory and renamed into place when complete, and the
+//! generation state (`generation.json`, also atomically replaced) records the finished
+//! shards. An interrupted run (Ctrl-C, crash, power loss) leaves complete shards and the
+//! state file: running the same command again resumes after the last complete shard and
+//! produces the same bytes as an uninterrupted run. The manifest is written last.
+
+use std::collections::{BTreeMap, HashSet};
+use std::fs::File;
+use std::hash::{BuildHasherDefault, Hasher};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::ops::RangeInclusive;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::format::{self, FIELDS, HEADER_BYTES, MAX_JOINTS, npy_header};
+use crate::generator::{CHUNK_SIZE, ChunkOutput, Plan, Record, Worker};
+use crate::manifest::{
+    FORMAT_NAME, FORMAT_VERSION, FileEntry, JointStatistics, MANIFEST_FILE, Manifest, ShardEntry,
+    Source, SplitRule, Statistics,
+};
+
+/// Name of the generation state file of an unfinished atlas.
+pub const STATE_FILE: &str = "generation.json";
+/// Directory of the shards inside an atlas.
+pub const SHARDS_DIR: &str = "shards";
+
+/// What to generate. `Default` gives the defaults; every field is documented with
+/// its default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct GenerateOptions {
+    /// Mechanisms to store (default 1,000,000).
+    pub count: usize,
+    /// Seed of every random choice (default 0).
+    pub seed: u64,
+    /// Joint counts drawn from (default `8..=20`; anything within `4..=20`).
+    pub joints: RangeInclusive<usize>,
+    /// Relative weight of each joint count in `joints`, in order (default `None`: uniform).
+    pub joint_weights: Option<Vec<f64>>,
+    /// Position sets stored per topology (default 5).
+    pub positions_per_topology: usize,
+    /// A topology is abandoned after this many failed position sets (default 10).
+    pub failures_per_topology: usize,
+    /// Probability that a new joint is a ground joint (default 0.25).
+    pub ground_probability: f64,
+    /// Random draws per free joint before the position set is abandoned (default 16).
+    pub tries_per_joint: usize,
+    /// Each dyad's parent distance must stay `margin * (a + b)` inside its assembly range
+    /// `[|a - b|, a + b]` at every checked angle (default 0.01).
+    pub margin: f64,
+    /// Minimum RMS radius of the target path, in the unit-square frame (crank radius 0.05)
+    /// (default 0.005).
+    pub min_size: f64,
+    /// Reject target paths whose RMS deviation from a circle is below this fraction of
+    /// their RMS radius (default 0.05).
+    pub circle_tolerance: f64,
+    /// Drop near-duplicate curves (default true).
+    pub deduplicate: bool,
+    /// Quantisation step of the harmonic magnitudes the duplicate hash is made of, for
+    /// unit-RMS curves (default 0.01).
+    pub duplicate_resolution: f64,
+    /// Generator chunks per shard (default 64, i.e. about 65,536 mechanisms per shard).
+    pub chunks_per_shard: usize,
+}
+
+impl Default for GenerateOptions {
+    fn default() -> Self {
+        Self {
+            count: 1_000_000,
+            seed: 0,
+            joints: 8..=20,
+            joint_weights: None,
+            positions_per_topology: 5,
+            failures_per_topology: 10,
+            ground_probability: 0.25,
+            tries_per_joint: 16,
+            margin: 0.01,
+            min_size: 0.005,
+            circle_tolerance: 0.05,
+            deduplicate: true,
+            duplicate_resolution: 0.01,
+            chunks_per_shard: 64,
+        }
+    }
+}
+
+impl GenerateOptions {
+    /// Checks every option's range.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Options(m));
+        let (lo, hi) = (*self.joints.start(), *self.joints.end());
+        if lo < 4 || hi > MAX_JOINTS || lo > hi {
+            return bad(format!(
+                "joint range {lo}..{hi} must lie within 4..{MAX_JOINTS}"
+            ));
+        }
+        if let Some(w) = &self.joint_weights {
+            if w.len() != hi - lo + 1 {
+                return bad(format!(
+                    "{} joint weights for the {} joint counts {lo}..{hi}",
+                    w.len(),
+                    hi - lo + 1
+                ));
+            }
+            if w.iter().any(|v| !v.is_finite() || *v < 0.0) || w.iter().sum::<f64>() <= 0.0 {
+                return bad("joint weights must be non-negative with a positive sum".into());
+            }
+        }
+        if self.count == 0 {
+            return bad("count must be at least 1".into());
+        }
+        if self.positions_per_topology == 0
+            || self.failures_per_topology == 0
+            || self.tries_per_joint == 0
+            || self.chunks_per_shard == 0
+        {
+            return bad(
+                "positions_per_topology, failures_per_topology, tries_per_joint and chunks_per_shard must be at least 1"
+                    .into(),
+            );
+        }
+        if !(0.0..0.9).contains(&self.ground_probability) {
+            return bad(format!(
+                "ground probability {} must be in [0, 0.9)",
+                self.ground_probability
+            ));
+        }
+        if !(0.0..0.25).contains(&self.margin) {
+            return bad(format!("margin {} must be in [0, 0.25)", self.margin));
+        }
+        if !(self.min_size >= 0.0 && self.min_size.is_finite()) {
+            return bad(format!("min_size {} must be >= 0", self.min_size));
+        }
+        if !(0.0..1.0).contains(&self.circle_tolerance) {
+            return bad(format!(
+                "circle tolerance {} must be in [0, 1)",
+                self.circle_tolerance
+            ));
+        }
+        if !(self.duplicate_resolution > 0.0 && self.duplicate_resolution.is_finite()) {
+            return bad(format!(
+                "duplicate resolution {} must be positive",
+                self.duplicate_resolution
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A progress report, sent after every window of chunks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GenerateProgress {
+    /// Mechanisms stored so far (complete shards and the shard being written).
+    pub done: usize,
+    /// Mechanisms requested.
+    pub total: usize,
+    /// Mechanisms that were already there when this run started (resume).
+    pub resumed: usize,
+    /// Time since this run started.
+    pub elapsed: Duration,
+    /// Position sets started in this run.
+    pub position_sets: u64,
+    /// Mechanisms stored in this run.
+    pub accepted: u64,
+}
+
+impl GenerateProgress {
+    /// Mechanisms stored per second in this run.
+    pub fn rate(&self) -> f64 {
+        (self.done - self.resumed) as f64 / self.elapsed.as_secs_f64().max(1e-9)
+    }
+
+    /// Stored mechanisms per position set started, in this run.
+    pub fn acceptance_rate(&self) -> f64 {
+        if self.position_sets == 0 {
+            0.0
+        } else {
+            self.accepted as f64 / self.position_sets as f64
+        }
+    }
+}
+
+/// What a finished generation did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GenerateSummary {
+    /// Mechanisms in the atlas.
+    pub count: usize,
+    /// Mechanisms that were already there (resumed generation), 0 otherwise.
+    pub resumed: usize,
+    /// Shards written in all.
+    pub shards: usize,
+    /// Seconds this run took.
+    pub seconds: f64,
+    /// Mechanisms stored per second in this run.
+    pub mechanisms_per_s: f64,
+    /// Bytes of all shard files.
+    pub bytes: u64,
+    /// Counts and generator statistics of the whole atlas.
+    pub statistics: Statistics,
+}
+
+/// The state of an unfinished generation (`generation.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct State {
+    format: String,
+    format_version: u32,
+    options: GenerateOptions,
+    chunk_size: usize,
+    shards: Vec<ShardEntry>,
+    statistics: Statistics,
+}
+
+/// A `HashSet<u64>` hasher for values that are hashes already.
+#[derive(Default)]
+struct PassThrough(u64);
+
+impl Hasher for PassThrough {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = self.0.rotate_left(8) ^ u64::from(b);
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = v;
+    }
+}
+
+type HashSet64 = HashSet<u64, BuildHasherDefault<PassThrough>>;
+
+/// Generates an atlas of `options.count` mechanisms into `dir` (created if needed; it must
+/// be empty, or hold an interrupted generation with the same options, which is resumed).
+///
+/// Runs on the current rayon pool. `progress` is called after every window of chunks from
+/// the calling thread; `cancel` is polled between windows: when set, the shard being
+/// written is discarded and [`Error::Cancelled`] returned (the run can be resumed).
+pub fn generate(
+    dir: &Path,
+    options: &GenerateOptions,
+    progress: &dyn Fn(GenerateProgress),
+    cancel: &AtomicBool,
+) -> Result<GenerateSummary> {
+    options.validate()?;
+    let start = Instant::now();
+    let state_path = dir.join(STATE_FILE);
+    let shards_dir = dir.join(SHARDS_DIR);
+    if dir.join(MANIFEST_FILE).exists() {
+        return Err(Error::OutputExists {
+            dir: dir.to_path_buf(),
+            message: "already holds a complete atlas (manifest.json); choose another directory or remove it".into(),
+        });
+    }
+    let mut state = if state_path.exists() {
+        let text = std::fs::read_to_string(&state_path).map_err(|e| Error::io(&state_path, e))?;
+        let state: State = serde_json::from_str(&text).map_err(|e| Error::Manifest {
+            path: state_path.clone(),
+            message: e.to_string(),
+        })?;
+        if state.format_version != FORMAT_VERSION || state.chunk_size != CHUNK_SIZE {
+            return Err(Error::ResumeMismatch {
+                dir: dir.to_path_buf(),
+                message: format!(
+                    "it was started by format version {} with chunks of {}",
+                    state.format_version, state.chunk_size
+                ),
+            });
+        }
+        if state.options != *options {
+            return Err(Error::ResumeMismatch {
+                dir: dir.to_path_buf(),
+                message: describe_difference(&state.options, options),
+            });
+        }
+        state
+    } else {
+        if dir.exists() {
+            let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+            if entries.next().is_some() {
+                return Err(Error::OutputExists {
+                    dir: dir.to_path_buf(),
+                    message: "is not empty and holds no atlas generation to resume".into(),
+                });
+            }
+        }
+        State {
+            format: FORMAT_NAME.into(),
+            format_version: FORMAT_VERSION,
+            options: options.clone(),
+            chunk_size: CHUNK_SIZE,
+            shards: Vec::new(),
+            statistics: Statistics::default(),
+        }
+    };
+    std::fs::create_dir_all(&shards_dir).map_err(|e| Error::io(&shards_dir, e))?;
+    remove_temporaries(&shards_dir)?;
+    if state.shards.is_empty() {
+        write_state(&state_path, &state)?;
+    }
+
+    // Resume: check the finished shards and rebuild the duplicate filter from their curves.
+    let mut seen = HashSet64::default();
+    for entry in &state.shards {
+        let curves = check_shard_files(&shards_dir, entry)?;
+        if options.deduplicate {
+            let ws = crate::shape::ShapeWorkspace::default();
+            let data: &[[f32; 2]] = bytemuck::cast_slice(&curves[HEADER_BYTES..]);
+            for curve in data.chunks_exact(format::CURVE_POINTS) {
+                seen.insert(ws.duplicate_hash(curve, options.duplicate_resolution));
+            }
+        }
+    }
+    let resumed: usize = state.shards.iter().map(|s| s.count).sum();
+    let mut done = resumed;
+    let plan = Plan::new(options);
+    let window = (rayon::current_num_threads() * 2).max(2);
+    let mut run_position_sets = 0u64;
+    let mut run_accepted = 0u64;
+
+    while done < options.count {
+        let shard_no = state.shards.len();
+        let first_chunk = (shard_no * options.chunks_per_shard) as u64;
+        let end_chunk = first_chunk + options.chunks_per_shard as u64;
+        let mut writer = ShardWriter::create(&shards_dir, shard_no, done)?;
+        let mut shard_stats = Statistics::default();
+        let mut chunk = first_chunk;
+        while chunk < end_chunk && done + writer.count < options.count {
+            if cancel.load(Ordering::Relaxed) {
+                writer.discard();
+                return Err(Error::Cancelled {
+                    dir: dir.to_path_buf(),
+                    written: done,
+                });
+            }
+            // Chunks needed if nothing were rejected as a duplicate; the last one is cut to
+            // the mechanisms still missing (its records are a prefix of the full chunk's).
+            let missing = options.count - done - writer.count;
+            let needed = missing.div_ceil(CHUNK_SIZE) as u64;
+            let last = (chunk + needed.min(window as u64)).min(end_chunk);
+            let jobs: Vec<(u64, usize)> = (chunk..last)
+                .map(|c| {
+                    let before = ((c - chunk) as usize) * CHUNK_SIZE;
+                    (c, missing.saturating_sub(before).min(CHUNK_SIZE))
+                })
+                .collect();
+            let outputs: Vec<ChunkOutput> = jobs
+                .par_iter()
+                .map_init(Worker::default, |worker, &(c, len)| plan.chunk(c, len, worker))
+                .collect();
+            for (&(c, len), output) in jobs.iter().zip(outputs) {
+                let mut prefix_stats = output.stats;
+                let mut generated = len;
+                let mut new_stats = output.stats;
+                let mut records = output.records;
+                let mut consumed = 0;
+                loop {
+                    for (n, s) in new_stats.iter().enumerate() {
+                        if s.position_sets > 0 || s.topologies > 0 {
+                            shard_stats.generator.entry(n).or_default().add(s);
+                            run_position_sets += s.position_sets;
+                        }
+                    }
+                    for record in &records[consumed..] {
+                        let n = record.n as usize;
+                        let entry = shard_stats.generator.entry(n).or_default();
+                        if done + writer.count >= options.count {
+                            entry.surplus += 1;
+                            continue;
+                        }
+                        if options.deduplicate && !seen.insert(record.hash) {
+                            entry.duplicates += 1;
+                            continue;
+                        }
+                        entry.accepted += 1;
+                        run_accepted += 1;
+                        *shard_stats.counts_by_joints.entry(n).or_default() += 1;
+                        let grounds = record.ground[..n].iter().filter(|g| **g != 0).count();
+                        *shard_stats.ground_joints.entry(grounds).or_default() += 1;
+                        writer.push((done + writer.count) as u64, record)?;
+                    }
+                    consumed = records.len();
+                    // A cut chunk that fell short (duplicates): continue its stream exactly
+                    // as far as needed, counting only the extra work, so the result and the
+                    // statistics do not depend on how chunks were grouped into windows.
+                    let missing = options.count - (done + writer.count).min(options.count);
+                    if missing == 0 || generated >= CHUNK_SIZE {
+                        break;
+                    }
+                    generated = (generated + missing).min(CHUNK_SIZE);
+                    let longer = plan.chunk(c, generated, &mut Worker::default());
+                    new_stats = longer.stats;
+                    for (e, s) in new_stats.iter_mut().zip(&prefix_stats) {
+                        e.subtract(s);
+                    }
+                    prefix_stats = longer.stats;
+                    records = longer.records;
+                }
+            }
+            chunk = last;
+            progress(GenerateProgress {
+                done: done + writer.count,
+                total: options.count,
+                resumed,
+                elapsed: start.elapsed(),
+                position_sets: run_position_sets,
+                accepted: run_accepted,
+            });
+        }
+        let mut entry = writer.finish()?;
+        entry.chunks = [first_chunk, chunk];
+        done += entry.count;
+        state.statistics.add(&shard_stats);
+        state.shards.push(entry);
+        write_state(&state_path, &state)?;
+    }
+
+    let manifest = Manifest {
+        format: FORMAT_NAME.into(),
+        format_version: FORMAT_VERSION,
+        created_by: format!("linksmith-atlas {}", env!("CARGO_PKG_VERSION")),
+        count: done,
+        max_joints: MAX_JOINTS,
+        curve_points: format::CURVE_POINTS,
+        source: Source::Generated {
+            options: options.clone(),
+            chunk_size: CHUNK_SIZE,
+        },
+        statistics: state.statistics.clone(),
+        split: SplitRule::default(),
+        shards: state.shards.clone(),
+    };
+    write_manifest(dir, &manifest)?;
+    std::fs::remove_file(&state_path).map_err(|e| Error::io(&state_path, e))?;
+    let seconds = start.elapsed().as_secs_f64();
+    Ok(GenerateSummary {
+        count: done,
+        resumed,
+        shards: manifest.shards.len(),
+        seconds,
+        mechanisms_per_s: (done - resumed) as f64 / seconds.max(1e-9),
+        bytes: manifest.total_bytes(),
+        statistics: manifest.statistics,
+    })
+}
+
+fn describe_difference(old: &GenerateOptions, new: &GenerateOptions) -> String {
+    let old = serde_json::to_value(old).unwrap_or_default();
+    let new = serde_json::to_value(new).unwrap_or_default();
+    let mut differences = Vec::new();
+    if let (Some(a), Some(b)) = (old.as_object(), new.as_object()) {
+        for (key, value) in a {
+            if b.get(key) != Some(value) {
+                differences.push(format!(
+                    "{key} was {value}, now {}",
+                    b.get(key).cloned().unwrap_or_default()
+                ));
+            }
+        }
+    }
+    differences.join("; ")
+}
+
+pub(crate) fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<()> {
+    let text = serde_json::to_string_pretty(manifest).expect("the manifest serialises");
+    format::write_atomic(&dir.join(MANIFEST_FILE), text.as_bytes())
+}
+
+fn write_state(path: &Path, state: &State) -> Result<()> {
+    let text = serde_json::to_string_pretty(state).expect("the state serialises");
+    format::write_atomic(path, text.as_bytes())
+}
+
+/// Removes the temporary directories of shards that were being written when a run stopped.
+pub(crate) fn remove_temporaries(shards_dir: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(shards_dir).map_err(|e| Error::io(shards_dir, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(shards_dir, e))?;
+        if entry.file_name().to_string_lossy().starts_with(".tmp-") {
+            std::fs::remove_dir_all(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
+        }
+    }
+    Ok(())
+}
+
+/// Checks a finished shard's file sizes and headers (resume) and returns its curves file.
+fn check_shard_files(shards_dir: &Path, entry: &ShardEntry) -> Result<Vec<u8>> {
+    let dir = shards_dir.join(&entry.name);
+    let mut curves = Vec::new();
+    for field in FIELDS {
+        let path = dir.join(field.file);
+        if !path.exists() {
+            return Err(Error::MissingShardFile { path });
+        }
+        let len = std::fs::metadata(&path)
+            .map_err(|e| Error::io(&path, e))?
+            .len();
+        if len != field.file_bytes(entry.count) {
+            return Err(Error::ShardSize {
+                path,
+                expected: field.file_bytes(entry.count),
+                found: len,
+            });
+        }
+        if field.file == format::CURVES.file {
+            curves = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+            format::check_file(&path, &field, entry.count, &curves)?;
+        }
+    }
+    Ok(curves)
+}
+
+/// Name of shard number `k`.
+pub(crate) fn shard_name(k: usize) -> String {
+    format!("{k:05}")
+}
+
+/// Streams one shard's rows into a temporary directory; `finish` writes the headers, syncs
+/// and renames the directory into place.
+pub(crate) struct ShardWriter {
+    temp: PathBuf,
+    target: PathBuf,
+    name: String,
+    first_index: usize,
+    count: usize,
+    files: Vec<(BufWriter<File>, crc32fast::Hasher)>,
+}
+
+impl ShardWriter {
+    pub fn create(shards_dir: &Path, number: usize, first_index: usize) -> Result<Self> {
+        let name = shard_name(number);
+        let temp = shards_dir.join(format!(".tmp-{name}"));
+        let target = shards_dir.join(&name);
+        if target.exists() {
+            std::fs::remove_dir_all(&target).map_err(|e| Error::io(&target, e))?;
+        }
+        std::fs::create_dir_all(&temp).map_err(|e| Error::io(&temp, e))?;
+        let mut files = Vec::with_capacity(FIELDS.len());
+        for field in FIELDS {
+            let path = temp.join(field.file);
+            let file = File::create(&path).map_err(|e| Error::io(&path, e))?;
+            let mut writer = BufWriter::with_capacity(1 << 18, file);
+            writer
+                .write_all(&npy_header(&field, 0))
+                .map_err(|e| Error::io(&path, e))?;
+            files.push((writer, crc32fast::Hasher::new()));
+        }
+        Ok(Self {
+            temp,
+            target,
+            name,
+            first_index,
+            count: 0,
+            files,
+        })
+    }
+
+    fn put(&mut self, field: usize, bytes: &[u8]) -> Result<()> {
+        let (writer, crc) = &mut self.files[field];
+        crc.update(bytes);
+        writer
+            .write_all(bytes)
+            .map_err(|e| Error::io(self.temp.join(FIELDS[field].file), e))
+    }
+
+    /// Appends one mechanism.
+    pub fn push(&mut self, id: u64, r: &Record) -> Result<()> {
+        self.push_row(
+            id,
+            r.n,
+            &r.ground,
+            &r.adjacency,
+            &r.positions,
+            &r.curve,
+            r.frame,
+        )
+    }
+
+    /// Appends one mechanism from its parts.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push_row(
+        &mut self,
+        id: u64,
+        n: u8,
+        ground: &[u8; MAX_JOINTS],
+        adjacency: &[u32; MAX_JOINTS],
+        positions: &[[f32; 2]; MAX_JOINTS],
+        curve: &[[f32; 2]],
+        frame: [f64; 3],
+    ) -> Result<()> {
+        debug_assert_eq!(curve.len(), format::CURVE_POINTS);
+        self.put(0, &id.to_le_bytes())?;
+        self.put(1, &[n])?;
+        self.put(2, ground)?;
+        let mut buf = Vec::with_capacity(format::CURVE_POINTS * 8);
+        buf.extend(adjacency.iter().flat_map(|v| v.to_le_bytes()));
+        self.put(3, &buf)?;
+        buf.clear();
+        buf.extend(positions.iter().flatten().flat_map(|v| v.to_le_bytes()));
+        self.put(4, &buf)?;
+        buf.clear();
+        buf.extend(curve.iter().flatten().flat_map(|v| v.to_le_bytes()));
+        self.put(5, &buf)?;
+        buf.clear();
+        buf.extend(frame.iter().flat_map(|v| v.to_le_bytes()));
+        self.put(6, &buf)?;
+        self.count += 1;
+        Ok(())
+    }
+
+    /// Mechanisms written so far.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// Writes the headers, syncs the files and moves the shard into place.
+    pub fn finish(self) -> Result<ShardEntry> {
+        let mut files = BTreeMap::new();
+        for (field, (writer, crc)) in FIELDS.iter().zip(self.files) {
+            let path = self.temp.join(field.file);
+            let io = |e: std::io::Error| Error::io(&path, e);
+            let mut file = writer.into_inner().map_err(|e| io(e.into_error()))?;
+            file.seek(SeekFrom::Start(0)).map_err(io)?;
+            file.write_all(&npy_header(field, self.count)).map_err(io)?;
+            file.sync_all().map_err(io)?;
+            files.insert(
+                field.file.to_string(),
+                FileEntry {
+                    bytes: field.file_bytes(self.count),
+                    crc32: crc.finalize(),
+                },
+            );
+        }
+        if let Ok(dir) = File::open(&self.temp) {
+            let _ = dir.sync_all();
+        }
+        std::fs::rename(&self.temp, &self.target).map_err(|e| Error::io(&self.target, e))?;
+        Ok(ShardEntry {
+            name: self.name,
+            first_index: self.first_index,
+            count: self.count,
+            chunks: [0, 0],
+            files,
+        })
+    }
+
+    /// Deletes the temporary directory.
+    pub fn discard(self) {
+        let temp = self.temp.clone();
+        drop(self.files);
+        let _ = std::fs::remove_dir_all(temp);
+    }
+}
+
+impl JointStatistics {
+    pub(crate) fn subtract(&mut self, other: &JointStatistics) {
+        self.topologies -= other.topologies;
+        self.position_sets -= other.position_sets;
+        self.joint_samples -= other.joint_samples;
+        self.unplaceable -= other.unplaceable;
+        self.too_small -= other.too_small;
+        self.near_circle -= other.near_circle;
+        self.invalid -= other.invalid;
+        self.locked -= other.locked;
+        self.duplicates -= other.duplicates;
+        self.surplus -= other.surplus;
+        self.accepted -= other.accepted;
+    }
+}

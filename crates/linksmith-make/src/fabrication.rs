@@ -1,0 +1,1 @@
+//! Fabrication output (being written).

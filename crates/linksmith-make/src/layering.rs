@@ -1,0 +1,356 @@
+//! Layer assignment: options, the result type, and the driver that runs the collision
+//! analysis, the greedy heuristic and the MILP.
+
+use std::time::{Duration, Instant};
+
+use linksmith_mech::Mechanism;
+use serde::{Deserialize, Serialize};
+
+use crate::collision::{CollisionReport, collisions};
+use crate::error::{Error, Result};
+use crate::greedy::greedy_layering;
+use crate::milp::{self, MilpOutcome};
+use crate::problem::Problem;
+use crate::tabu::tabu_layering;
+
+/// Default pin clearance as a fraction of the median link length.
+pub const DEFAULT_CLEARANCE_FRACTION: f64 = 1e-3;
+
+/// Options of the collision analysis and the layer assignment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LayerOptions {
+    /// Crank angles analysed over the mechanism's crank-angle range, both ends included.
+    /// Default 200.
+    pub steps: usize,
+    /// How close (mechanism units) a free pin may come to a link it does not belong to
+    /// before that link must clear the pin's span. Default `None`:
+    /// [`DEFAULT_CLEARANCE_FRACTION`] times the median link length.
+    pub clearance: Option<f64>,
+    /// Also count a pin that jumps across a link between two analysed angles. Default false (the
+    /// paper's sampled model; see the crate README).
+    pub sweep: bool,
+    /// Wall-clock limit of the MILP; when it runs out the best layering found so far is
+    /// returned, not marked optimal. Default 10 s.
+    pub time_limit: Duration,
+    /// Reject mechanisms that need more layers than this. Default `None` (no limit).
+    pub max_layers: Option<usize>,
+    /// Orders tried by the greedy heuristic that seeds the MILP. Default 400.
+    pub greedy_rounds: usize,
+}
+
+impl Default for LayerOptions {
+    fn default() -> Self {
+        Self {
+            steps: 200,
+            clearance: None,
+            sweep: false,
+            time_limit: Duration::from_secs(10),
+            max_layers: None,
+            greedy_rounds: 400,
+        }
+    }
+}
+
+impl LayerOptions {
+    /// Checks the values.
+    pub fn validate(&self) -> Result<()> {
+        if self.steps < 2 {
+            return Err(Error::InvalidOption {
+                name: "steps",
+                value: self.steps.to_string(),
+                reason: "at least 2 crank angles are needed",
+            });
+        }
+        if let Some(c) = self.clearance
+            && !(c.is_finite() && c >= 0.0)
+        {
+            return Err(Error::InvalidOption {
+                name: "clearance",
+                value: c.to_string(),
+                reason: "must be a finite length >= 0",
+            });
+        }
+        if self.max_layers == Some(0) {
+            return Err(Error::InvalidOption {
+                name: "max_layers",
+                value: "0".into(),
+                reason: "at least one layer is needed",
+            });
+        }
+        Ok(())
+    }
+
+    /// The clearance for a mechanism whose median link length is `median`.
+    pub fn clearance_for(&self, median: f64) -> f64 {
+        self.clearance
+            .unwrap_or(DEFAULT_CLEARANCE_FRACTION * median)
+    }
+}
+
+/// The layer span of a free joint's pin.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PinSpan {
+    /// The joint.
+    pub joint: usize,
+    /// Lowest and highest layer the pin passes through (those of its own links).
+    pub span: [usize; 2],
+}
+
+/// A layer per link, and how it was found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Layering {
+    /// Number of layers used (layers are `0..layers`, 0 at the bottom).
+    pub layers: usize,
+    /// Layer of each link, in the mechanism's edge order.
+    pub link_layers: Vec<usize>,
+    /// Span of every free joint's pin. Ground joints carry no pin through the stack: each
+    /// link is grounded from its own side.
+    pub pins: Vec<PinSpan>,
+    /// True when the layer count is proven minimal (by the MILP, or because the greedy
+    /// layering meets the clique lower bound).
+    pub optimal: bool,
+    /// True when the MILP gave up without a solution and this is the greedy layering.
+    pub greedy_fallback: bool,
+    /// A lower bound on the layer count (the largest set of pairwise colliding links).
+    pub lower_bound: usize,
+    /// Seconds spent solving (greedy and MILP; the collision analysis excluded).
+    pub seconds: f64,
+}
+
+impl Layering {
+    /// Builds the result from per-link layers (compacted to `0..layers`).
+    pub fn from_link_layers(mechanism: &Mechanism, link_layers: &[usize]) -> Self {
+        let link_layers = compact(link_layers);
+        let layers = link_layers.iter().map(|&l| l + 1).max().unwrap_or(0);
+        Self {
+            layers,
+            pins: pin_spans(mechanism, &link_layers),
+            link_layers,
+            optimal: false,
+            greedy_fallback: false,
+            lower_bound: 0,
+            seconds: 0.0,
+        }
+    }
+
+    /// The links on `layer`, as edge indices.
+    pub fn links_on(&self, layer: usize) -> Vec<usize> {
+        (0..self.link_layers.len())
+            .filter(|&e| self.link_layers[e] == layer)
+            .collect()
+    }
+}
+
+/// Renumbers layers so the used ones are `0..count`, keeping their order.
+fn compact(layers: &[usize]) -> Vec<usize> {
+    let mut used: Vec<usize> = layers.to_vec();
+    used.sort_unstable();
+    used.dedup();
+    layers
+        .iter()
+        .map(|l| used.binary_search(l).expect("present"))
+        .collect()
+}
+
+/// Pin spans of every free joint under `link_layers`.
+pub fn pin_spans(mechanism: &Mechanism, link_layers: &[usize]) -> Vec<PinSpan> {
+    let edges = mechanism.edges();
+    (0..mechanism.joint_count())
+        .filter(|&j| !mechanism.ground()[j])
+        .filter_map(|joint| {
+            let own: Vec<usize> = (0..edges.len())
+                .filter(|&e| edges[e].contains(&joint))
+                .map(|e| link_layers[e])
+                .collect();
+            let lo = own.iter().copied().min()?;
+            let hi = own.iter().copied().max()?;
+            Some(PinSpan {
+                joint,
+                span: [lo, hi],
+            })
+        })
+        .collect()
+}
+
+/// Runs the collision analysis and the layer-assignment MILP on `mechanism`.
+///
+/// Errors: [`Error::Locks`] when the mechanism cannot move through its crank-angle range,
+/// [`Error::NotManufacturable`] (naming a minimal conflict) when no stacking exists,
+/// [`Error::TooManyLayers`] above `options.max_layers`.
+pub fn layer_assignment(mechanism: &Mechanism, options: &LayerOptions) -> Result<Layering> {
+    let report = collisions(mechanism, options)?;
+    layer_assignment_for(mechanism, &report, options)
+}
+
+/// [`layer_assignment`] on an existing collision report of `mechanism`.
+pub fn layer_assignment_for(
+    mechanism: &Mechanism,
+    report: &CollisionReport,
+    options: &LayerOptions,
+) -> Result<Layering> {
+    options.validate()?;
+    let started = Instant::now();
+    let problem = Problem::new(mechanism.edges(), mechanism.ground(), report);
+    let lower_bound = problem.clique_bound();
+    let greedy = greedy_layering(&problem, options.greedy_rounds, 0x5eed);
+    let finish = |layers: &[usize], optimal: bool, fallback: bool| -> Result<Layering> {
+        let mut layering = Layering::from_link_layers(mechanism, layers);
+        layering.optimal = optimal || layering.layers <= lower_bound;
+        layering.greedy_fallback = fallback;
+        layering.lower_bound = lower_bound;
+        layering.seconds = started.elapsed().as_secs_f64();
+        if let Some(max) = options.max_layers
+            && layering.layers > max
+        {
+            return Err(Error::TooManyLayers {
+                max_layers: max,
+                needed: if layering.optimal { layering.layers } else { lower_bound.max(max + 1) },
+            });
+        }
+        Ok(layering)
+    };
+    let greedy = improve(&problem, greedy, lower_bound, started + options.time_limit / 4);
+    let upper = greedy.as_ref().map(|g| g.iter().map(|&l| l + 1).max().unwrap_or(0));
+    if let (Some(g), Some(ub)) = (&greedy, upper)
+        && ub <= lower_bound
+    {
+        return finish(g, true, false);
+    }
+    let k = upper.unwrap_or(problem.links);
+    let outcome = milp::solve(&problem, k, lower_bound, greedy.as_deref(), options.time_limit, true)?;
+    match (outcome, greedy) {
+        (MilpOutcome::Solved { layers, optimal }, greedy) => {
+            if problem.satisfied_by(&layers) {
+                finish(&layers, optimal, false)
+            } else if let Some(g) = greedy {
+                // A solver answer that fails the model's own constraints (rounding) is not
+                // trusted.
+                finish(&g, false, true)
+            } else {
+                Err(Error::Solver("the MILP returned an invalid layering".into()))
+            }
+        }
+        (MilpOutcome::Infeasible, Some(g)) => {
+            // Cannot happen with the greedy layering as a feasible point; keep it.
+            finish(&g, false, true)
+        }
+        (MilpOutcome::Infeasible, None) => Err(Error::NotManufacturable {
+            conflict: describe_conflict(mechanism, &problem, options.time_limit),
+        }),
+        (MilpOutcome::GaveUp(_), Some(g)) => finish(&g, false, true),
+        (MilpOutcome::GaveUp(reason), None) => Err(Error::Solver(format!(
+            "{reason} (no greedy layering either; raise the time limit)"
+        ))),
+    }
+}
+
+/// Tabu search from the greedy layering (or from scratch when the greedy got stuck) for a
+/// layering with fewer layers, down to the lower bound or until `deadline`.
+fn improve(
+    problem: &Problem,
+    greedy: Option<Vec<usize>>,
+    lower_bound: usize,
+    deadline: Instant,
+) -> Option<Vec<usize>> {
+    const ITERATIONS: usize = 200_000;
+    let mut best = match greedy {
+        Some(g) => g,
+        None => {
+            let start = vec![0; problem.links];
+            tabu_layering(problem, problem.links, &start, deadline, ITERATIONS, 11)?
+        }
+    };
+    loop {
+        let count = best.iter().map(|&l| l + 1).max().unwrap_or(0);
+        if count <= lower_bound || Instant::now() >= deadline {
+            return Some(best);
+        }
+        match tabu_layering(problem, count - 1, &best, deadline, ITERATIONS, count as u64) {
+            Some(z) => best = z,
+            None => return Some(best),
+        }
+    }
+}
+
+/// Feasibility of a problem: greedy first, the MILP when the greedy gets stuck.
+fn feasible(problem: &Problem, time_limit: Duration) -> Option<bool> {
+    if greedy_layering(problem, 60, 7).is_some() {
+        return Some(true);
+    }
+    match milp::solve(problem, problem.links, 1, None, time_limit, false) {
+        Ok(MilpOutcome::Solved { .. }) => Some(true),
+        Ok(MilpOutcome::Infeasible) => Some(false),
+        _ => None,
+    }
+}
+
+/// A minimal set of pin obstructions that cannot all be avoided (a deletion filter: drop
+/// each obstruction in turn and keep it dropped if the rest stays infeasible), in words.
+fn describe_conflict(mechanism: &Mechanism, problem: &Problem, time_limit: Duration) -> String {
+    let deadline = Instant::now() + time_limit;
+    let mut kept = problem.obstructions();
+    let mut minimal = true;
+    let mut index = 0;
+    while index < kept.len() {
+        let now = Instant::now();
+        if now >= deadline {
+            minimal = false;
+            break;
+        }
+        let candidate: Vec<(usize, usize)> = kept
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| i != index)
+            .map(|(_, &o)| o)
+            .collect();
+        let sub = problem.filtered(|j, l| candidate.contains(&(j, l)));
+        match feasible(&sub, deadline - now) {
+            Some(false) => kept = candidate,
+            Some(true) => index += 1,
+            None => {
+                minimal = false;
+                break;
+            }
+        }
+    }
+    let edges = mechanism.edges();
+    let link = |e: usize| format!("link ({}, {})", edges[e][0], edges[e][1]);
+    let mut parts = Vec::new();
+    for &(joint, obstacle) in &kept {
+        let own: Vec<String> = (0..edges.len())
+            .filter(|&e| edges[e].contains(&joint))
+            .map(link)
+            .collect();
+        parts.push(format!(
+            "the pin of joint {joint} (holding {}) passes over {}",
+            own.join(", "),
+            link(obstacle)
+        ));
+    }
+    let mut text = parts.join("; ");
+    text.push_str(if minimal {
+        " (these cannot all be cleared by any stacking order)"
+    } else {
+        " (not reduced to a minimal set within the time limit)"
+    });
+    text
+}
+
+/// The first candidate, in the given order (best first), that has a layering, with its
+/// index; candidates that lock, cannot be stacked or need more than `max_layers` are
+/// skipped. Pass the final optimised positions: a layering of an earlier stage of the
+/// optimisation says nothing about the result.
+pub fn first_manufacturable<'a>(
+    candidates: impl IntoIterator<Item = &'a Mechanism>,
+    options: &LayerOptions,
+) -> Option<(usize, Layering)> {
+    candidates
+        .into_iter()
+        .enumerate()
+        .find_map(|(index, mechanism)| {
+            layer_assignment(mechanism, options)
+                .ok()
+                .map(|layering| (index, layering))
+        })
+}

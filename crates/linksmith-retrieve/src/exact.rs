@@ -1,0 +1,292 @@
+//! The exact FFT ordered-distance retriever (see the crate docs for the method).
+
+use std::sync::Arc;
+
+use linksmith_atlas::Atlas;
+use rayon::prelude::*;
+use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+
+use crate::{Candidate, Error, Query, Result, Retriever};
+
+/// Exact top-k retrieval by registered ordered distance at a coarse resolution.
+#[derive(Debug, Clone, Copy)]
+pub struct ExactRetriever {
+    /// Points per curve for scoring (atlas curves are subsampled to this; default 50).
+    pub resolution: usize,
+    /// Harmonics `-h..=h` used by the lower bound (default 6).
+    pub harmonics: usize,
+}
+
+impl Default for ExactRetriever {
+    fn default() -> Self {
+        Self {
+            resolution: 50,
+            harmonics: 6,
+        }
+    }
+}
+
+/// Subsamples a closed curve to `n` points by arc-length-free index interpolation (atlas
+/// curves are already equidistant), then centres it and scales it to unit RMS radius.
+fn coarse(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [Complex64]) {
+    for (i, slot) in out.iter_mut().enumerate().take(n) {
+        let position = i as f64 * len as f64 / n as f64;
+        let k = position.floor() as usize;
+        let w = position - k as f64;
+        let a = points(k % len);
+        let b = points((k + 1) % len);
+        *slot = Complex64::new(a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]));
+    }
+    let mean: Complex64 = out.iter().sum::<Complex64>() / n as f64;
+    let mut energy = 0.0;
+    for z in out.iter_mut() {
+        *z -= mean;
+        energy += z.norm_sqr();
+    }
+    let scale = (energy / n as f64).sqrt();
+    if scale > 0.0 {
+        for z in out.iter_mut() {
+            *z /= scale;
+        }
+    }
+}
+
+struct Plan {
+    n: usize,
+    forward: Arc<dyn Fft<f64>>,
+    inverse: Arc<dyn Fft<f64>>,
+    scratch: Vec<Complex64>,
+    spectrum: Vec<Complex64>,
+    product: Vec<Complex64>,
+    points: Vec<Complex64>,
+}
+
+impl Plan {
+    fn new(n: usize) -> Self {
+        let mut planner = FftPlanner::new();
+        let forward = planner.plan_fft_forward(n);
+        let inverse = planner.plan_fft_inverse(n);
+        let zero = Complex64::new(0.0, 0.0);
+        let scratch_len = forward
+            .get_inplace_scratch_len()
+            .max(inverse.get_inplace_scratch_len());
+        Self {
+            n,
+            forward,
+            inverse,
+            scratch: vec![zero; scratch_len],
+            spectrum: vec![zero; n],
+            product: vec![zero; n],
+            points: vec![zero; n],
+        }
+    }
+}
+
+/// The query's spectra for each correspondence kind: (reversed, mirrored).
+struct QuerySpectra {
+    kinds: Vec<(bool, Vec<Complex64>)>,
+    /// |Q_k| for k = -h..=h (index k + h), forward direction.
+    magnitudes: Vec<f64>,
+    energy: f64,
+}
+
+impl ExactRetriever {
+    fn query_spectra(&self, query: &Query, plan: &mut Plan) -> QuerySpectra {
+        let n = self.resolution;
+        let len = query.curve.len();
+        let mut base = vec![Complex64::new(0.0, 0.0); n];
+        coarse(|i| query.curve[i], len, n, &mut base);
+        let energy: f64 = base.iter().map(|z| z.norm_sqr()).sum();
+        let mut kinds = Vec::new();
+        for mirrored in [false, true] {
+            if mirrored && !query.allow_mirror {
+                continue;
+            }
+            for reversed in [false, true] {
+                let mut points: Vec<Complex64> = if reversed {
+                    base.iter().rev().copied().collect()
+                } else {
+                    base.clone()
+                };
+                if mirrored {
+                    points.iter_mut().for_each(|z| *z = z.conj());
+                }
+                plan.forward
+                    .process_with_scratch(&mut points, &mut plan.scratch);
+                kinds.push((mirrored, points));
+            }
+        }
+        let spectrum = &kinds[0].1;
+        let h = self.harmonics as isize;
+        let magnitudes = (-h..=h)
+            .map(|k| spectrum[k.rem_euclid(n as isize) as usize].norm())
+            .collect();
+        QuerySpectra {
+            kinds,
+            magnitudes,
+            energy,
+        }
+    }
+
+    /// Lower bound on the mean squared residual of curve `c` (spectrum given) against the
+    /// query, over every correspondence, rotation and scale.
+    fn lower_bound(&self, spectrum: &[Complex64], query: &QuerySpectra) -> f64 {
+        let n = self.resolution as isize;
+        let h = self.harmonics as isize;
+        let mut best = f64::INFINITY;
+        for flip in [false, true] {
+            let (mut cc, mut cq, mut qq) = (0.0, 0.0, 0.0);
+            for k in -h..=h {
+                let c = spectrum[k.rem_euclid(n) as usize].norm();
+                let q = query.magnitudes[(if flip { -k } else { k } + h) as usize];
+                cc += c * c;
+                cq += c * q;
+                qq += q * q;
+            }
+            let bound = if qq > 0.0 { cc - cq * cq / qq } else { cc };
+            best = best.min(bound);
+        }
+        // Parseval: sum_i |x_i|^2 = sum_k |X_k|^2 / n; the mean over points divides by n again.
+        (best / (n * n) as f64).max(0.0)
+    }
+
+    /// Exact best mean squared residual and whether it was the mirrored match.
+    fn exact(&self, spectrum: &[Complex64], query: &QuerySpectra, plan: &mut Plan) -> (f64, bool) {
+        let n = self.resolution;
+        let curve_energy: f64 = spectrum.iter().map(|z| z.norm_sqr()).sum::<f64>() / n as f64;
+        let mut best = (f64::INFINITY, false);
+        for (mirrored, q) in &query.kinds {
+            for k in 0..n {
+                plan.product[k] = q[k].conj() * spectrum[k];
+            }
+            plan.inverse
+                .process_with_scratch(&mut plan.product, &mut plan.scratch);
+            // Unnormalised inverse FFT: product[s] = n * <q shifted by s, c>.
+            let peak = plan
+                .product
+                .iter()
+                .map(|z| z.norm_sqr())
+                .fold(0.0, f64::max)
+                / (n * n) as f64;
+            let residual = (curve_energy - peak / query.energy) / n as f64;
+            if residual < best.0 {
+                best = (residual.max(0.0), *mirrored);
+            }
+        }
+        best
+    }
+
+    fn spectrum_of(&self, atlas: &Atlas, index: usize, plan: &mut Plan) {
+        let curve = atlas.curve(index);
+        let n = plan.n;
+        let mut points = std::mem::take(&mut plan.points);
+        coarse(
+            |i| [f64::from(curve[i][0]), f64::from(curve[i][1])],
+            curve.len(),
+            n,
+            &mut points,
+        );
+        plan.spectrum.copy_from_slice(&points);
+        plan.points = points;
+        plan.forward
+            .process_with_scratch(&mut plan.spectrum, &mut plan.scratch);
+    }
+}
+
+impl Retriever for ExactRetriever {
+    fn name(&self) -> &str {
+        "exact"
+    }
+
+    fn retrieve(&self, atlas: &Atlas, query: &Query, count: usize) -> Result<Vec<Candidate>> {
+        if query.curve.len() < 3 {
+            return Err(Error::Query("the query has fewer than 3 points".into()));
+        }
+        if self.resolution < 2 * self.harmonics + 1 {
+            return Err(Error::Query(format!(
+                "resolution {} is too coarse for {} harmonics",
+                self.resolution, self.harmonics
+            )));
+        }
+        let mut plan = Plan::new(self.resolution);
+        let spectra = self.query_spectra(query, &mut plan);
+        let eligible = |index: usize| {
+            query.max_joints.is_none_or(|m| atlas.joint_count(index) <= m)
+                && !(query.exclude_test_split
+                    && atlas.split(index) == linksmith_atlas::Split::Test)
+        };
+
+        // Pass 1: lower bounds for every eligible curve, in parallel chunks.
+        const CHUNK: usize = 4096;
+        let chunks: Vec<Vec<(f64, u32)>> = (0..atlas.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map_init(
+                || Plan::new(self.resolution),
+                |plan, chunk| {
+                    let start = chunk * CHUNK;
+                    let end = (start + CHUNK).min(atlas.len());
+                    (start..end)
+                        .filter(|&i| eligible(i))
+                        .map(|i| {
+                            self.spectrum_of(atlas, i, plan);
+                            (self.lower_bound(&plan.spectrum, &spectra), i as u32)
+                        })
+                        .collect()
+                },
+            )
+            .collect();
+        let mut bounds: Vec<(f64, u32)> = chunks.into_iter().flatten().collect();
+        if bounds.is_empty() {
+            return Err(Error::NothingEligible {
+                max_joints: query.max_joints.unwrap_or(0),
+            });
+        }
+        let count = count.min(bounds.len());
+
+        // Pass 2: exact scores in order of increasing bound, in batches, until the next
+        // bound exceeds the count-th best exact score.
+        let order = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        let mut scored: Vec<Candidate> = Vec::new();
+        let mut done = 0usize;
+        let mut batch = (count * 4).max(1024);
+        loop {
+            let end = (done + batch).min(bounds.len());
+            if end < bounds.len() {
+                bounds[done..].select_nth_unstable_by(end - done, order);
+            }
+            bounds[done..end].sort_unstable_by(order);
+            let exact: Vec<Candidate> = bounds[done..end]
+                .par_iter()
+                .map_init(
+                    || Plan::new(self.resolution),
+                    |plan, &(_, index)| {
+                        let index = index as usize;
+                        self.spectrum_of(atlas, index, plan);
+                        let spectrum = plan.spectrum.clone();
+                        let (score, mirrored) = self.exact(&spectrum, &spectra, plan);
+                        Candidate {
+                            atlas_index: index,
+                            score,
+                            mirrored,
+                        }
+                    },
+                )
+                .collect();
+            scored.extend(exact);
+            done = end;
+            scored.sort_unstable_by(|a, b| {
+                a.score
+                    .total_cmp(&b.score)
+                    .then(a.atlas_index.cmp(&b.atlas_index))
+            });
+            scored.truncate(count);
+            let threshold = scored.last().map_or(f64::INFINITY, |c| c.score);
+            if done >= bounds.len() || (scored.len() >= count && bounds[done].0 > threshold) {
+                break;
+            }
+            batch *= 2;
+        }
+        Ok(scored)
+    }
+}

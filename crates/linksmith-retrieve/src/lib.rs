@@ -1,0 +1,77 @@
+//! Retrieval: from a target curve to the atlas mechanisms most worth refining.
+//!
+//! [`Retriever`] is the interface the synthesis pipeline calls; [`ExactRetriever`] is the
+//! training-free implementation: for every atlas curve it finds the best ordered distance to
+//! the query over all cyclic start shifts, both directions, rotations, scales and
+//! (optionally) mirror images, exactly, at a coarse resolution. A learned retriever (a
+//! contrastive embedding) plugs in beside it.
+//!
+//! How the exact search stays fast on millions of curves: with both curves centred, the best
+//! scaled rotation `z` for a correspondence has the closed form
+//! `residual = |c|^2 - |<q', c>|^2 / |q'|^2`, and `<q', c>` for every cyclic shift at once is a
+//! circular cross-correlation (one FFT). Before that, a lower bound prunes: by Parseval and
+//! the reverse triangle inequality, `sum_k (|C_k| - a |Q_k|)^2` over a few low harmonics,
+//! minimised over `a >= 0`, bounds the residual from below for every shift, rotation and
+//! scale (shifts and rotations only change the phases of `C_k`; reversal and mirroring map
+//! `k` to `-k`). Curves are scored exactly in increasing order of that bound until the bound
+//! exceeds the k-th best exact residual: the result is the exact top k.
+
+#![deny(missing_docs)]
+
+mod exact;
+
+pub use exact::ExactRetriever;
+
+use linksmith_atlas::Atlas;
+
+/// What to look for.
+#[derive(Debug, Clone)]
+pub struct Query {
+    /// The query curve: closed, equidistant, centred, unit RMS radius (for an open target,
+    /// its there-and-back loop).
+    pub curve: Vec<[f64; 2]>,
+    /// Only mechanisms with at most this many joints.
+    pub max_joints: Option<usize>,
+    /// Also match mirror images (a mirrored mechanism traces the mirrored path).
+    pub allow_mirror: bool,
+    /// Skip mechanisms of the atlas's test split (when evaluating on held-out curves).
+    pub exclude_test_split: bool,
+}
+
+/// One retrieved atlas entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// Index in the atlas.
+    pub atlas_index: usize,
+    /// Retrieval score, lower is better (for the exact retriever: the mean squared residual
+    /// of the best registration at the coarse resolution, in unit-RMS curve units).
+    pub score: f64,
+    /// Whether the match is with the mirrored curve.
+    pub mirrored: bool,
+}
+
+/// Errors of retrieval.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The query curve is unusable.
+    #[error("invalid retrieval query: {0}")]
+    Query(String),
+    /// No atlas mechanism satisfies the filter.
+    #[error("no atlas mechanism has at most {max_joints} joints")]
+    NothingEligible {
+        /// The joint limit asked for.
+        max_joints: usize,
+    },
+}
+
+/// Result with this crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Finds starting mechanisms for a target.
+pub trait Retriever: Send + Sync {
+    /// A short name for reports ("exact", "learned").
+    fn name(&self) -> &str;
+    /// The best `count` candidates, best first.
+    fn retrieve(&self, atlas: &Atlas, query: &Query, count: usize) -> Result<Vec<Candidate>>;
+}

@@ -1,0 +1,259 @@
+//! BFGS with a Wolfe line search that refuses locking configurations, run on many
+//! candidates in parallel (each candidate's run is sequential and independent, so results
+//! do not depend on the thread count).
+
+use crate::objective::{Problem, Scratch};
+
+/// Settings of the BFGS refinement.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BfgsOptions {
+    /// Sufficient-decrease constant of the Wolfe conditions.
+    pub c1: f64,
+    /// Curvature constant of the Wolfe conditions.
+    pub c2: f64,
+    /// Stop a candidate once the gradient's largest component falls below this.
+    pub gradient_tolerance: f64,
+    /// Largest coordinate change of the very first step (working frame: the target has
+    /// unit RMS radius), before any curvature is known.
+    pub initial_step: f64,
+    /// Objective evaluations allowed per line search.
+    pub max_line_search: usize,
+}
+
+impl Default for BfgsOptions {
+    fn default() -> Self {
+        Self {
+            c1: 1e-4,
+            c2: 0.9,
+            gradient_tolerance: 1e-9,
+            initial_step: 0.02,
+            max_line_search: 20,
+        }
+    }
+}
+
+/// Why a candidate stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Still improving when its iterations ran out.
+    Running,
+    /// Gradient below tolerance.
+    Converged,
+    /// No step along the search direction decreased the objective.
+    Stalled,
+    /// The starting point itself locks or is invalid.
+    Infeasible,
+}
+
+/// One candidate's optimiser state, kept between stages.
+#[derive(Debug, Clone)]
+pub struct State {
+    /// Current variables.
+    pub x: Vec<f64>,
+    /// Objective at `x` (infinite when infeasible).
+    pub value: f64,
+    gradient: Vec<f64>,
+    /// Inverse Hessian approximation, row-major; empty until initialised.
+    inverse_hessian: Vec<f64>,
+    /// Objective after each iteration (the first entry is the start).
+    pub history: Vec<f64>,
+    /// Why it stopped (or `Running`).
+    pub status: Status,
+    /// Objective evaluations spent.
+    pub evaluations: usize,
+}
+
+impl State {
+    /// A fresh state at `x`.
+    pub fn new(x: Vec<f64>) -> Self {
+        Self {
+            x,
+            value: f64::INFINITY,
+            gradient: Vec::new(),
+            inverse_hessian: Vec::new(),
+            history: Vec::new(),
+            status: Status::Running,
+            evaluations: 0,
+        }
+    }
+
+    /// Forgets the gradient (and curvature) so the next run re-evaluates at `x`: needed
+    /// when the objective changes between stages (another sample count).
+    pub fn reset_objective(&mut self) {
+        self.gradient.clear();
+        if self.status != Status::Infeasible {
+            self.status = Status::Running;
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Runs up to `iterations` BFGS iterations on one candidate.
+pub fn run(
+    problem: &Problem<'_>,
+    state: &mut State,
+    iterations: usize,
+    options: &BfgsOptions,
+    scratch: &mut Scratch,
+) {
+    let m = problem.dimension();
+    assert_eq!(state.x.len(), m);
+    if state.status == Status::Infeasible {
+        return;
+    }
+    if state.gradient.len() != m {
+        state.gradient = vec![0.0; m];
+        match problem.evaluate(&state.x, Some(&mut state.gradient), scratch) {
+            Some(value) => state.value = value,
+            None => {
+                state.value = f64::INFINITY;
+                state.status = Status::Infeasible;
+                return;
+            }
+        }
+        state.evaluations += 1;
+        if state.history.is_empty() {
+            state.history.push(state.value);
+        }
+    }
+    let mut direction = vec![0.0; m];
+    let mut trial = vec![0.0; m];
+    let mut trial_gradient = vec![0.0; m];
+    let mut best_trial = vec![0.0; m];
+    let mut best_trial_gradient = vec![0.0; m];
+    for _ in 0..iterations {
+        if state.status != Status::Running {
+            break;
+        }
+        let g_max = state.gradient.iter().fold(0.0_f64, |a, g| a.max(g.abs()));
+        if g_max < options.gradient_tolerance {
+            state.status = Status::Converged;
+            break;
+        }
+        let first = state.inverse_hessian.is_empty();
+        if first {
+            identity(&mut state.inverse_hessian, m, options.initial_step / g_max);
+        }
+        mat_vec(&state.inverse_hessian, &state.gradient, &mut direction, m);
+        direction.iter_mut().for_each(|d| *d = -*d);
+        let mut slope = dot(&state.gradient, &direction);
+        if slope >= 0.0 {
+            // Not a descent direction (curvature information went bad): restart from a
+            // scaled steepest-descent step.
+            identity(&mut state.inverse_hessian, m, options.initial_step / g_max);
+            mat_vec(&state.inverse_hessian, &state.gradient, &mut direction, m);
+            direction.iter_mut().for_each(|d| *d = -*d);
+            slope = dot(&state.gradient, &direction);
+        }
+
+        // Backtracking with expansion: halve on failure (or lock), double while the
+        // curvature condition says the step is too short.
+        let mut alpha = 1.0;
+        let mut accepted: Option<(f64, f64)> = None;
+        let mut expansions = 0;
+        for _ in 0..options.max_line_search {
+            for k in 0..m {
+                trial[k] = state.x[k] + alpha * direction[k];
+            }
+            state.evaluations += 1;
+            let value = problem.evaluate(&trial, Some(&mut trial_gradient), scratch);
+            match value {
+                Some(f) if f <= state.value + options.c1 * alpha * slope => {
+                    best_trial.copy_from_slice(&trial);
+                    best_trial_gradient.copy_from_slice(&trial_gradient);
+                    accepted = Some((f, alpha));
+                    let new_slope = dot(&trial_gradient, &direction);
+                    if new_slope < options.c2 * slope && expansions < 4 {
+                        expansions += 1;
+                        alpha *= 2.0;
+                        continue;
+                    }
+                    break;
+                }
+                _ => {
+                    if accepted.is_some() {
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+            }
+        }
+        let Some((value, _)) = accepted else {
+            state.status = Status::Stalled;
+            break;
+        };
+
+        // s = x_new - x, y = g_new - g; skip the update unless y's is safely positive.
+        let s: Vec<f64> = best_trial.iter().zip(&state.x).map(|(a, b)| a - b).collect();
+        let y: Vec<f64> = best_trial_gradient
+            .iter()
+            .zip(&state.gradient)
+            .map(|(a, b)| a - b)
+            .collect();
+        let ys = dot(&y, &s);
+        let yy = dot(&y, &y);
+        let ss = dot(&s, &s);
+        if ys > 1e-12 * (yy * ss).sqrt() && ys > 0.0 {
+            if first {
+                identity(&mut state.inverse_hessian, m, ys / yy);
+            }
+            bfgs_update(&mut state.inverse_hessian, &s, &y, ys, m);
+        }
+        state.x.copy_from_slice(&best_trial);
+        state.gradient.copy_from_slice(&best_trial_gradient);
+        state.value = value;
+        state.history.push(value);
+    }
+}
+
+fn identity(h: &mut Vec<f64>, m: usize, scale: f64) {
+    h.clear();
+    h.resize(m * m, 0.0);
+    for i in 0..m {
+        h[i * m + i] = scale;
+    }
+}
+
+fn mat_vec(h: &[f64], v: &[f64], out: &mut [f64], m: usize) {
+    for i in 0..m {
+        out[i] = dot(&h[i * m..(i + 1) * m], v);
+    }
+}
+
+/// `H <- (I - rho s y^T) H (I - rho y s^T) + rho s s^T`, `rho = 1 / y's`.
+fn bfgs_update(h: &mut [f64], s: &[f64], y: &[f64], ys: f64, m: usize) {
+    let rho = 1.0 / ys;
+    let mut hy = vec![0.0; m];
+    mat_vec(h, y, &mut hy, m);
+    let yhy = dot(y, &hy);
+    let factor = (1.0 + rho * yhy) * rho;
+    for i in 0..m {
+        for j in 0..m {
+            h[i * m + j] += factor * s[i] * s[j] - rho * (hy[i] * s[j] + s[i] * hy[j]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn update_satisfies_the_secant_equation() {
+        let m = 3;
+        let mut h = vec![0.0; 9];
+        identity(&mut h, m, 1.0);
+        let s = [0.3, -0.2, 0.5];
+        let y = [0.4, 0.1, 0.6];
+        bfgs_update(&mut h, &s, &y, dot(&s, &y), m);
+        let mut hy = vec![0.0; 3];
+        mat_vec(&h, &y, &mut hy, m);
+        for k in 0..3 {
+            assert!((hy[k] - s[k]).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! The target as the pipeline uses it: resampled, normalised, and a smoothed retrieval query.
+
+use linksmith_curve::{Similarity, centroid, detect_closed, resample, rms_radius, smooth};
+
+use crate::error::{Error, Result};
+
+/// Points of the normalised target used by the objective (the paper's 200).
+pub const TARGET_POINTS: usize = 200;
+
+/// A prepared target.
+#[derive(Debug, Clone)]
+pub struct Target {
+    /// A name for outputs (usually the file stem).
+    pub name: String,
+    /// The points as given, in the user's units.
+    pub raw: Vec<[f64; 2]>,
+    /// Closed loop or open stroke.
+    pub closed: bool,
+    /// `TARGET_POINTS` equidistant points, centred, unit RMS radius (the working frame).
+    pub points: Vec<[f64; 2]>,
+    /// Maps the working frame back to the user's units.
+    pub to_user: Similarity,
+    /// RMS radius of the resampled target in the user's units.
+    pub scale: f64,
+    /// The retrieval query: the working-frame target low-pass filtered (closed), or the
+    /// there-and-back loop of the smoothed stroke (open), as a closed equidistant curve.
+    pub query: Vec<[f64; 2]>,
+    /// The smoothed target in the working frame (what the query was made from).
+    pub smoothed: Vec<[f64; 2]>,
+}
+
+impl Target {
+    /// Prepares `raw` (at least 3 distinct points). `closed`: force open or closed; `None`
+    /// detects it from the gap between the ends. `harmonics`: low-pass filter of the query
+    /// only (the objective always uses the unsmoothed target).
+    pub fn new(
+        name: &str,
+        raw: Vec<[f64; 2]>,
+        closed: Option<bool>,
+        harmonics: usize,
+    ) -> Result<Self> {
+        linksmith_curve::io::validate(&raw, name).map_err(|e| Error::Target(e.to_string()))?;
+        let closed = closed.unwrap_or_else(|| detect_closed(&raw).closed);
+        let resampled = resample(&raw, TARGET_POINTS, closed);
+        let center = centroid(&resampled);
+        let scale = rms_radius(&resampled);
+        if !(scale > 0.0 && scale.is_finite()) {
+            return Err(Error::Target(format!(
+                "{name}: the curve has no extent (RMS radius {scale})"
+            )));
+        }
+        let points: Vec<[f64; 2]> = resampled
+            .iter()
+            .map(|p| [(p[0] - center[0]) / scale, (p[1] - center[1]) / scale])
+            .collect();
+        let to_user = Similarity {
+            translation: center,
+            scale,
+            angle: 0.0,
+            mirrored: false,
+        };
+        let smoothed = if harmonics == 0 {
+            points.clone()
+        } else {
+            smooth(&points, harmonics, closed)
+        };
+        let query = if closed {
+            smoothed.clone()
+        } else {
+            let mut loop_points = smoothed.clone();
+            loop_points.extend(smoothed.iter().rev().skip(1));
+            resample(&loop_points, TARGET_POINTS, true)
+        };
+        let query = normalised(&query);
+        Ok(Self {
+            name: name.to_string(),
+            raw,
+            closed,
+            points,
+            to_user,
+            scale,
+            query,
+            smoothed,
+        })
+    }
+}
+
+fn normalised(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let c = centroid(points);
+    let s = rms_radius(points).max(f64::MIN_POSITIVE);
+    points
+        .iter()
+        .map(|p| [(p[0] - c[0]) / s, (p[1] - c[1]) / s])
+        .collect()
+}

@@ -1,0 +1,305 @@
+//! `linksmith eval`: synthesis on every curve of a benchmark suite, paper-style table.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use crate::cmd::synth::{open_atlas, run_synthesis};
+use crate::util::print_json;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A directory of curve files (e.g. micp8: scored at original scale), an alphabet JSON
+    /// (`{"letters": [...], "curves": {...}}`: scored normalised), or `atlas-test` (the held-out
+    /// test subset of the atlas: scored normalised, retrieval restricted to other splits).
+    #[arg(long)]
+    suite: String,
+    /// Runs per curve (the best is kept; the paper's protocol is 5). Runs after the first
+    /// jitter the starting mechanisms with seeds 1, 2, ...
+    #[arg(long, default_value_t = 1)]
+    runs: usize,
+    /// Curves of the atlas test subset (with `--suite atlas-test`).
+    #[arg(long, default_value_t = 200)]
+    atlas_curves: usize,
+    /// Only the first N curves of the suite.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Atlas directory (default: the cached default atlas).
+    #[arg(long)]
+    atlas: Option<PathBuf>,
+    /// Mechanisms in the default atlas when it has to be built.
+    #[arg(long, default_value_t = 1_000_000)]
+    atlas_size: usize,
+    /// Only mechanisms with at most this many joints.
+    #[arg(long)]
+    max_joints: Option<usize>,
+    /// Candidates taken from retrieval.
+    #[arg(long, default_value_t = 1500)]
+    retrieve: usize,
+    /// Candidates kept after re-ranking.
+    #[arg(long, default_value_t = 300)]
+    rerank: usize,
+    /// BFGS iterations in stage 1.
+    #[arg(long, default_value_t = 10)]
+    stage1_iterations: usize,
+    /// Candidates kept for stage 2.
+    #[arg(long, default_value_t = 30)]
+    keep: usize,
+    /// BFGS iterations in stage 2.
+    #[arg(long, default_value_t = 150)]
+    stage2_iterations: usize,
+    /// Crank samples in stage 2.
+    #[arg(long, default_value_t = 1000)]
+    stage2_steps: usize,
+    /// JSON lines: one per curve, then a summary.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct CurveLine<'a> {
+    suite: &'a str,
+    curve: &'a str,
+    cd: f64,
+    od: f64,
+    joints: usize,
+    seconds: f64,
+    closed: bool,
+}
+
+#[derive(Serialize)]
+struct SummaryLine<'a> {
+    suite: &'a str,
+    summary: bool,
+    curves: usize,
+    mean_cd: f64,
+    sd_cd: f64,
+    mean_od: f64,
+    sd_od: f64,
+    median_seconds: f64,
+    failed: usize,
+}
+
+struct Curve {
+    name: String,
+    points: Vec<[f64; 2]>,
+    closed: Option<bool>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
+    let (suite_name, curves, normalised, exclude_test) = load_suite(&args, &atlas)?;
+    let mut options = linksmith_synth::SynthesisOptions {
+        retrieve: args.retrieve,
+        rerank: args.rerank,
+        stage1_iterations: args.stage1_iterations,
+        keep: args.keep,
+        stage2_iterations: args.stage2_iterations,
+        stage2_steps: args.stage2_steps,
+        solutions: 1,
+        max_joints: args.max_joints,
+        exclude_test_split: exclude_test,
+        ..Default::default()
+    };
+    let (mut cds, mut ods, mut seconds) = (Vec::new(), Vec::new(), Vec::new());
+    let mut failed = 0;
+    if !args.json {
+        println!(
+            "{:<16} {:>6} {:>12} {:>12} {:>8} {:>8}",
+            "curve", "joints", "CD", "OD", "seconds", "closed"
+        );
+    }
+    for curve in &curves {
+        let started = Instant::now();
+        let target =
+            linksmith_synth::Target::new(&curve.name, curve.points.clone(), curve.closed, 7)?;
+        let mut best: Option<linksmith_synth::Solution> = None;
+        for run in 0..args.runs.max(1) {
+            options.seed = run as u64;
+            match run_synthesis(&target, &atlas, &options) {
+                Ok(result) => {
+                    let solution = result.solutions.into_iter().next();
+                    if let Some(s) = solution {
+                        let better = best.as_ref().is_none_or(|b| s.cd_normalized < b.cd_normalized);
+                        if better {
+                            best = Some(s);
+                        }
+                    }
+                }
+                Err(error) => eprintln!("{}: run {run}: {error}", curve.name),
+            }
+            if crate::util::cancel_flag().load(std::sync::atomic::Ordering::Relaxed) {
+                anyhow::bail!("cancelled");
+            }
+        }
+        let elapsed = started.elapsed().as_secs_f64();
+        let Some(best) = best else {
+            failed += 1;
+            eprintln!("{}: no solution", curve.name);
+            continue;
+        };
+        let (cd, od) = if normalised {
+            (best.cd_normalized, best.od_normalized)
+        } else {
+            (best.cd, best.od)
+        };
+        cds.push(cd);
+        ods.push(od);
+        seconds.push(elapsed);
+        if args.json {
+            print_json(&CurveLine {
+                suite: &suite_name,
+                curve: &curve.name,
+                cd,
+                od,
+                joints: best.joints(),
+                seconds: elapsed,
+                closed: target.closed,
+            })?;
+        } else {
+            println!(
+                "{:<16} {:>6} {:>12.6} {:>12.6} {:>8.2} {:>8}",
+                curve.name,
+                best.joints(),
+                cd,
+                od,
+                elapsed,
+                target.closed
+            );
+        }
+    }
+    let (mean_cd, sd_cd) = mean_sd(&cds);
+    let (mean_od, sd_od) = mean_sd(&ods);
+    let median_seconds = median(&mut seconds);
+    if args.json {
+        print_json(&SummaryLine {
+            suite: &suite_name,
+            summary: true,
+            curves: cds.len(),
+            mean_cd,
+            sd_cd,
+            mean_od,
+            sd_od,
+            median_seconds,
+            failed,
+        })?;
+    } else {
+        println!(
+            "mean CD {mean_cd:.6} ± {sd_cd:.6}, mean OD {mean_od:.6} ± {sd_od:.6} over {} curves ({} {}); median {median_seconds:.2} s per curve; {failed} failed",
+            cds.len(),
+            suite_name,
+            if normalised { "normalised by RMS radius" } else { "original scale" }
+        );
+    }
+    Ok(())
+}
+
+fn mean_sd(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
+}
+
+/// Curves of the suite, whether they are scored normalised, and whether retrieval must skip
+/// the atlas test split.
+fn load_suite(
+    args: &Args,
+    atlas: &linksmith_atlas::Atlas,
+) -> anyhow::Result<(String, Vec<Curve>, bool, bool)> {
+    let mut curves = Vec::new();
+    let (name, normalised, exclude_test) = if args.suite == "atlas-test" {
+        for index in atlas.test_subset(args.atlas_curves) {
+            let points = atlas
+                .curve(index)
+                .iter()
+                .map(|p| [f64::from(p[0]), f64::from(p[1])])
+                .collect();
+            curves.push(Curve {
+                name: format!("atlas-{index}"),
+                points,
+                closed: Some(true),
+            });
+        }
+        ("atlas-test".to_string(), true, true)
+    } else {
+        let path = Path::new(&args.suite);
+        if path.is_dir() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+                .with_context(|| format!("cannot list {}", path.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    matches!(
+                        p.extension().and_then(|e| e.to_str()),
+                        Some("csv" | "json" | "svg" | "txt" | "tsv")
+                    )
+                })
+                .collect();
+            files.sort();
+            for file in files {
+                let raw = linksmith_curve::read_curve(&file)?;
+                curves.push(Curve {
+                    name: file
+                        .file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                    points: raw.points,
+                    closed: None,
+                });
+            }
+            let name = path
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| args.suite.clone());
+            (name, false, false)
+        } else {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read suite {}", path.display()))?;
+            let value: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not JSON", path.display()))?;
+            let letters = value["letters"]
+                .as_array()
+                .with_context(|| format!("{}: no \"letters\" list", path.display()))?;
+            for letter in letters {
+                let letter = letter.as_str().context("letters must be strings")?;
+                let points: Vec<[f64; 2]> =
+                    serde_json::from_value(value["curves"][letter].clone()).with_context(|| {
+                        format!("{}: curve {letter} is not a point list", path.display())
+                    })?;
+                curves.push(Curve {
+                    name: letter.to_string(),
+                    points,
+                    closed: None,
+                });
+            }
+            let name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| args.suite.clone());
+            (name, true, false)
+        }
+    };
+    if let Some(limit) = args.limit {
+        curves.truncate(limit);
+    }
+    anyhow::ensure!(!curves.is_empty(), "suite {} has no curves", args.suite);
+    Ok((name, curves, normalised, exclude_test))
+}

@@ -1,0 +1,323 @@
+//! `linksmith synth`: design mechanisms that trace a target curve.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use linksmith_atlas::Atlas;
+use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
+use linksmith_retrieve::ExactRetriever;
+use linksmith_synth::{Event, Solution, SynthesisOptions, SynthesisResult, Target, synthesize};
+use serde::Serialize;
+
+use crate::util::{cancel_flag, print_json, write_atomic};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Target curve: CSV (x,y), JSON ([[x,y],...] or {"points": ...}) or SVG path.
+    #[arg(long)]
+    pub target: PathBuf,
+    /// Atlas directory (default: the cached default atlas, built on first use).
+    #[arg(long)]
+    pub atlas: Option<PathBuf>,
+    /// Mechanisms in the default atlas when it has to be built.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub atlas_size: usize,
+    /// Output directory for pictures and mechanism files
+    /// (default ./linksmith-out/<target name>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the solutions as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Treat the target as an open stroke (default: detected from the gap between its ends).
+    #[arg(long, conflicts_with = "closed")]
+    pub open: bool,
+    /// Treat the target as a closed loop.
+    #[arg(long)]
+    pub closed: bool,
+    /// Only mechanisms with at most this many joints.
+    #[arg(long)]
+    pub max_joints: Option<usize>,
+    /// Distinct solutions to return.
+    #[arg(long, default_value_t = 5)]
+    pub solutions: usize,
+    /// Candidates taken from retrieval.
+    #[arg(long, default_value_t = 1500)]
+    pub retrieve: usize,
+    /// Candidates kept after re-ranking (all get stage-1 refinement).
+    #[arg(long, default_value_t = 300)]
+    pub rerank: usize,
+    /// BFGS iterations in stage 1.
+    #[arg(long, default_value_t = 10)]
+    pub stage1_iterations: usize,
+    /// Crank samples in stage 1.
+    #[arg(long, default_value_t = 200)]
+    pub stage1_steps: usize,
+    /// Candidates kept for stage 2.
+    #[arg(long, default_value_t = 30)]
+    pub keep: usize,
+    /// BFGS iterations in stage 2.
+    #[arg(long, default_value_t = 150)]
+    pub stage2_iterations: usize,
+    /// Crank samples in stage 2 (the final check always uses 2000).
+    #[arg(long, default_value_t = 1000)]
+    pub stage2_steps: usize,
+    /// Do not use mirror images of atlas mechanisms.
+    #[arg(long)]
+    pub no_mirror: bool,
+    /// Harmonics kept when smoothing the retrieval query (0: no smoothing).
+    #[arg(long, default_value_t = 7)]
+    pub harmonics: usize,
+}
+
+#[derive(Serialize)]
+struct JsonSolution {
+    mechanism: serde_json::Value,
+    cd: f64,
+    od: f64,
+    cd_normalized: f64,
+    od_normalized: f64,
+    joints: usize,
+    atlas_index: usize,
+    mirrored: bool,
+}
+
+#[derive(Serialize)]
+struct JsonOutput<'a> {
+    target: &'a str,
+    closed: bool,
+    solutions: Vec<JsonSolution>,
+    timings: linksmith_synth::Timings,
+    counts: linksmith_synth::StageCounts,
+    options: &'a SynthesisOptions,
+    atlas: String,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let raw = linksmith_curve::read_curve(&args.target)?;
+    let name = args
+        .target
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "target".into());
+    let closed = if args.open {
+        Some(false)
+    } else if args.closed {
+        Some(true)
+    } else {
+        None
+    };
+    let target = Target::new(&name, raw.points, closed, args.harmonics)?;
+    let options = SynthesisOptions {
+        retrieve: args.retrieve,
+        rerank: args.rerank,
+        stage1_iterations: args.stage1_iterations,
+        stage1_steps: args.stage1_steps,
+        keep: args.keep,
+        stage2_iterations: args.stage2_iterations,
+        stage2_steps: args.stage2_steps,
+        solutions: args.solutions,
+        max_joints: args.max_joints,
+        allow_mirror: !args.no_mirror,
+        ..Default::default()
+    };
+    let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
+    let result = run_synthesis(&target, &atlas, &options)?;
+
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("linksmith-out").join(&name));
+    write_outputs(&out_dir, &target, &result)?;
+
+    if args.json {
+        let solutions = result
+            .solutions
+            .iter()
+            .map(|s| JsonSolution {
+                mechanism: s.mechanism.to_json_value(),
+                cd: s.cd,
+                od: s.od,
+                cd_normalized: s.cd_normalized,
+                od_normalized: s.od_normalized,
+                joints: s.joints(),
+                atlas_index: s.atlas_index,
+                mirrored: s.mirrored,
+            })
+            .collect();
+        print_json(&JsonOutput {
+            target: &name,
+            closed: target.closed,
+            solutions,
+            timings: result.timings,
+            counts: result.counts,
+            options: &options,
+            atlas: atlas.dir().display().to_string(),
+        })?;
+    } else {
+        print_table(&target, &result);
+    }
+    eprintln!("wrote {}", out_dir.display());
+    Ok(())
+}
+
+/// Opens `dir`, or the default atlas (building it on first use).
+pub fn open_atlas(dir: Option<&Path>, size: usize) -> anyhow::Result<Atlas> {
+    if let Some(dir) = dir {
+        return Atlas::open(dir).with_context(|| format!("cannot open atlas {}", dir.display()));
+    }
+    let dir = linksmith_atlas::default_atlas_dir();
+    if dir.join("manifest.json").exists() {
+        return Atlas::open(&dir)
+            .with_context(|| format!("cannot open the default atlas {}", dir.display()));
+    }
+    eprintln!(
+        "building the default atlas ({size} mechanisms) in {} (once)",
+        dir.display()
+    );
+    let options = linksmith_atlas::GenerateOptions {
+        count: size,
+        ..Default::default()
+    };
+    let bar = ProgressBar::new(size as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} atlas [{bar:30}] {pos}/{len} mechanisms ({per_sec}, eta {eta})",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    let progress = |event: linksmith_atlas::GenerateProgress| {
+        bar.set_position(event.done as u64);
+    };
+    linksmith_atlas::generate(&dir, &options, &progress, cancel_flag())
+        .with_context(|| format!("cannot build the default atlas in {}", dir.display()))?;
+    bar.finish_and_clear();
+    Atlas::open(&dir).with_context(|| format!("cannot open the default atlas {}", dir.display()))
+}
+
+/// Runs synthesis with a progress bar on stderr.
+pub fn run_synthesis(
+    target: &Target,
+    atlas: &Atlas,
+    options: &SynthesisOptions,
+) -> anyhow::Result<SynthesisResult> {
+    let bar = Mutex::new(None::<ProgressBar>);
+    let progress = |event: Event| {
+        let mut guard = bar.lock().unwrap();
+        match event {
+            Event::Stage { name, total } => {
+                if let Some(old) = guard.take() {
+                    old.finish_and_clear();
+                }
+                let new = ProgressBar::new(total as u64);
+                new.set_style(
+                    ProgressStyle::with_template("{spinner} {prefix:<9} [{bar:30}] {pos}/{len} ({elapsed})")
+                        .unwrap()
+                        .progress_chars("=> "),
+                );
+                new.set_prefix(name);
+                *guard = Some(new);
+            }
+            Event::Advance(n) => {
+                if let Some(bar) = guard.as_ref() {
+                    bar.inc(n as u64);
+                }
+            }
+        }
+    };
+    let retriever = ExactRetriever::default();
+    let result = synthesize(target, atlas, &retriever, options, &progress, cancel_flag());
+    if let Some(bar) = bar.lock().unwrap().take() {
+        bar.finish_and_clear();
+    }
+    Ok(result?)
+}
+
+fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for (rank, solution) in result.solutions.iter().enumerate() {
+        let stem = format!("solution-{}", rank + 1);
+        write_atomic(
+            &dir.join(format!("{stem}.json")),
+            solution.mechanism.to_json_pretty().as_bytes(),
+        )?;
+        let svg = solution_svg(solution, target);
+        write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Mechanism at the start of its range, its traced path and the target overlaid.
+fn solution_svg(solution: &Solution, target: &Target) -> String {
+    let mechanism = &solution.mechanism;
+    let [start, end] = mechanism.crank_angle_range();
+    let angles = CrankAngles::linspace(start, end, 400);
+    let mut paths = Trajectories::default();
+    simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    );
+    let mut overlay = target.raw.clone();
+    if target.closed && !overlay.is_empty() {
+        overlay.push(overlay[0]);
+    }
+    let options = linksmith_viz::DrawOptions {
+        all_paths: false,
+        overlay: Some(overlay),
+        title: Some(format!(
+            "{}: {} joints, CD {:.4}, OD {:.4} (normalised)",
+            target.name,
+            solution.joints(),
+            solution.cd_normalized,
+            solution.od_normalized
+        )),
+        ..Default::default()
+    };
+    linksmith_viz::mechanism_svg(mechanism, &paths, &options)
+}
+
+fn print_table(target: &Target, result: &SynthesisResult) {
+    println!(
+        "target {} ({}, {} points), scale (RMS radius) {:.6}",
+        target.name,
+        if target.closed { "closed" } else { "open" },
+        target.raw.len(),
+        target.scale
+    );
+    println!(
+        "{:>3}  {:>6}  {:>11}  {:>11}  {:>9}  {:>9}  {:>21}  {:>8}",
+        "#", "joints", "CD", "OD", "CD/scale", "OD/scale²", "crank range (rad)", "atlas"
+    );
+    for (rank, s) in result.solutions.iter().enumerate() {
+        let [a, b] = s.mechanism.crank_angle_range();
+        println!(
+            "{:>3}  {:>6}  {:>11.5e}  {:>11.5e}  {:>9.5}  {:>9.5}  {:>10.4} {:>10.4}  {:>8}",
+            rank + 1,
+            s.joints(),
+            s.cd,
+            s.od,
+            s.cd_normalized,
+            s.od_normalized,
+            a,
+            b,
+            s.atlas_index
+        );
+    }
+    let t = result.timings;
+    println!(
+        "time {:.2} s (retrieval {:.2} s, stage 1 {:.2} s, stage 2 {:.2} s); candidates: {} retrieved, {} refined, {} in stage 2, {} verified",
+        t.total_s,
+        t.retrieval_s,
+        t.stage1_s,
+        t.stage2_s,
+        result.counts.retrieved,
+        result.counts.stage1,
+        result.counts.stage2,
+        result.counts.verified
+    );
+}
