@@ -46,10 +46,14 @@ fn svg_animates_every_link_over_the_frames() {
         target.to_str().unwrap(),
     ]);
     let text = std::fs::read_to_string(&out).unwrap();
-    let xml = roxmltree_free_check(&text);
+    let xml = inspect_svg(&text);
     assert_eq!(xml.links, 5);
     assert!(xml.animations > 0);
-    assert!(xml.values_counts.iter().all(|&n| n == 24), "{:?}", xml.values_counts);
+    assert!(
+        xml.values_counts.iter().all(|&n| n == 24),
+        "{:?}",
+        xml.values_counts
+    );
     assert!(text.contains(r#"dur="3s""#));
     assert!(text.contains(r#"class="target""#));
 }
@@ -61,7 +65,7 @@ struct Counts {
     values_counts: Vec<usize>,
 }
 
-fn roxmltree_free_check(text: &str) -> Counts {
+fn inspect_svg(text: &str) -> Counts {
     assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
     let links = text.matches(r#"<line class="link"#).count();
     let mut values_counts = Vec::new();
@@ -139,7 +143,10 @@ fn unknown_extension_is_a_usage_error() {
     ]);
     assert_eq!(output.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("unsupported output extension `.bmp`"), "{stderr}");
+    assert!(
+        stderr.contains("unsupported output extension `.bmp`"),
+        "{stderr}"
+    );
     assert!(stderr.contains(".svg"), "{stderr}");
     assert!(!out.exists());
 }
@@ -152,4 +159,27 @@ fn missing_mechanism_fails_with_its_name() {
     assert_eq!(output.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no-such.json"), "{stderr}");
+}
+
+#[test]
+fn locking_mechanism_rocks_before_the_lock() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("locking.svg");
+    let mechanism = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/mechanisms/locking-fourbar.json")
+        .display()
+        .to_string();
+    let output = linksmith(&[
+        "animate",
+        &mechanism,
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "30",
+    ]);
+    assert!(output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("locks at crank angle"), "{stderr}");
+    let counts = inspect_svg(&std::fs::read_to_string(&out).unwrap());
+    assert!(counts.values_counts.iter().all(|&n| n == 30));
 }

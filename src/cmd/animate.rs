@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use linksmith_mech::Mechanism;
 use linksmith_viz::{
-    AnimationOptions, GifOptions, animated_gif, animated_svg, animation_angles, frame_svg,
-    render_png, simulate_frames,
+    AnimationOptions, GifOptions, animated_gif, animated_svg, animation_paths, frame_svg,
+    render_png,
 };
 
 use crate::util::write_atomic;
@@ -94,9 +94,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let range = mechanism.crank_angle_range();
     // Every animation ends where it starts. A GIF leaves out that repeated last frame, so
     // it gets one more angle to keep `--frames` distinct frames.
-    let steps = if kind == Kind::Gif { frames + 1 } else { frames };
-    let angles = animation_angles(range, steps);
-    let (paths, lock) = simulate_frames(&mechanism, &angles);
+    let steps = if kind == Kind::Gif {
+        frames + 1
+    } else {
+        frames
+    };
+    let (paths, lock) = animation_paths(&mechanism, range, steps);
     if let Some(lock) = lock {
         if lock.index < 2 {
             anyhow::bail!(
@@ -109,8 +112,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         eprintln!(
             "warning: the mechanism locks at crank angle {:.6} rad (joint {} cannot be placed); \
-             animating the {} frames before it",
-            lock.angle, lock.joint, lock.index
+             animating it there and back over the angles before",
+            lock.angle, lock.joint
         );
     }
     let options = AnimationOptions {
@@ -132,7 +135,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             render_png(&still, args.width.unwrap_or(800))?
         }
         Kind::Gif => {
-            let delay = (args.duration * 100.0 / frames as f64).round().clamp(2.0, 6000.0) as u16;
+            let delay = (args.duration * 100.0 / frames as f64)
+                .round()
+                .clamp(2.0, 6000.0) as u16;
             animated_gif(
                 &mechanism,
                 &paths,

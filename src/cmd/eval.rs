@@ -51,7 +51,7 @@ pub struct Args {
     #[arg(long, default_value_t = 150)]
     stage2_iterations: usize,
     /// Crank samples in stage 2.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 2000)]
     stage2_steps: usize,
     /// JSON lines: one per curve, then a summary.
     #[arg(long)]

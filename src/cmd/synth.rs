@@ -62,11 +62,14 @@ pub struct Args {
     #[arg(long, default_value_t = 150)]
     pub stage2_iterations: usize,
     /// Crank samples in stage 2 (the final check always uses 2000).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 2000)]
     pub stage2_steps: usize,
     /// Do not use mirror images of atlas mechanisms.
     #[arg(long)]
     pub no_mirror: bool,
+    /// Weight of the ordered distance in the objective (the paper's 0.25).
+    #[arg(long, default_value_t = 0.25)]
+    pub od_weight: f64,
     /// Harmonics kept when smoothing the retrieval query (0: no smoothing).
     #[arg(long, default_value_t = 7)]
     pub harmonics: usize,
@@ -82,6 +85,8 @@ struct JsonSolution {
     joints: usize,
     atlas_index: usize,
     mirrored: bool,
+    /// Objective after each BFGS iteration (working frame), both stages.
+    history: Vec<f64>,
 }
 
 #[derive(Serialize)]
@@ -121,6 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         solutions: args.solutions,
         max_joints: args.max_joints,
         allow_mirror: !args.no_mirror,
+        od_weight: args.od_weight,
         ..Default::default()
     };
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
@@ -145,6 +151,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 joints: s.joints(),
                 atlas_index: s.atlas_index,
                 mirrored: s.mirrored,
+                history: s.history.clone(),
             })
             .collect();
         print_json(&JsonOutput {

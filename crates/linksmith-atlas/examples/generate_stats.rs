@@ -12,6 +12,7 @@ fn main() {
     let options = linksmith_atlas::GenerateOptions {
         count,
         joints: lo..=hi,
+        deduplicate: std::env::var_os("NO_DEDUP").is_none(),
         ..Default::default()
     };
     let summary =

@@ -157,7 +157,7 @@ impl Atlas {
                 format::check_file(&path, &field, entry.count, &map)?;
                 // Alignment for the zero-copy casts: the map is page-aligned and the header
                 // is 128 bytes, so this holds; checked once here so accessors cannot panic.
-                if (map.as_ptr() as usize + HEADER_BYTES) % 8 != 0 {
+                if !(map.as_ptr() as usize + HEADER_BYTES).is_multiple_of(8) {
                     return Err(Error::ShardHeader {
                         path,
                         message: "data is not 8-byte aligned in memory".into(),
@@ -198,11 +198,7 @@ impl Atlas {
                 let found = format::data_checksum(&self.shards[s].files[f].map);
                 if found != expected {
                     Err(Error::Checksum {
-                        path: self
-                            .dir
-                            .join(SHARDS_DIR)
-                            .join(&entry.name)
-                            .join(field.file),
+                        path: self.dir.join(SHARDS_DIR).join(&entry.name).join(field.file),
                         expected,
                         found,
                     })

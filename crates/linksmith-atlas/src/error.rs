@@ -139,6 +139,20 @@ pub enum Error {
         /// Mechanisms in complete shards.
         written: usize,
     },
+    /// Every new mechanism is a near-duplicate of a stored one: the options cannot give more
+    /// distinct curves (e.g. only four-bars, whose target traces a rocker arc).
+    #[error(
+        "{}: the generator stopped finding new curves after {written} mechanisms ({chunks} chunks in a row gave only near-duplicates); widen --joints or turn off duplicate removal",
+        dir.display()
+    )]
+    Exhausted {
+        /// The directory.
+        dir: PathBuf,
+        /// Mechanisms stored.
+        written: usize,
+        /// Consecutive chunks without a new mechanism.
+        chunks: usize,
+    },
     /// LINKS data could not be imported.
     #[error("{}: {message}", path.display())]
     Import {

@@ -187,7 +187,9 @@ mod tests {
         assert_eq!(header.len(), 128);
         let text = String::from_utf8_lossy(&header[10..]);
         assert!(
-            text.starts_with("{'descr': '<f4', 'fortran_order': False, 'shape': (65536, 200, 2), }")
+            text.starts_with(
+                "{'descr': '<f4', 'fortran_order': False, 'shape': (65536, 200, 2), }"
+            )
         );
         assert!(text.ends_with('\n'));
         let ids = String::from_utf8_lossy(&npy_header(&IDS, 7)[10..]).into_owned();

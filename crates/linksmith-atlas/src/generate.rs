@@ -32,6 +32,8 @@ use crate::manifest::{
 
 /// Name of the generation state file of an unfinished atlas.
 pub const STATE_FILE: &str = "generation.json";
+/// Consecutive chunks that store nothing new before the generator gives up.
+const BARREN_CHUNKS: usize = 32;
 /// Directory of the shards inside an atlas.
 pub const SHARDS_DIR: &str = "shards";
 
@@ -68,7 +70,7 @@ pub struct GenerateOptions {
     /// Drop near-duplicate curves (default true).
     pub deduplicate: bool,
     /// Quantisation step of the harmonic magnitudes the duplicate hash is made of, for
-    /// unit-RMS curves (default 0.01).
+    /// unit-RMS curves (default 0.002).
     pub duplicate_resolution: f64,
     /// Generator chunks per shard (default 64, i.e. about 65,536 mechanisms per shard).
     pub chunks_per_shard: usize,
@@ -89,7 +91,7 @@ impl Default for GenerateOptions {
             min_size: 0.005,
             circle_tolerance: 0.05,
             deduplicate: true,
-            duplicate_resolution: 0.01,
+            duplicate_resolution: 0.002,
             chunks_per_shard: 64,
         }
     }
@@ -328,6 +330,7 @@ pub fn generate(
     let window = (rayon::current_num_threads() * 2).max(2);
     let mut run_position_sets = 0u64;
     let mut run_accepted = 0u64;
+    let mut barren = 0usize;
 
     while done < options.count {
         let shard_no = state.shards.len();
@@ -357,9 +360,12 @@ pub fn generate(
                 .collect();
             let outputs: Vec<ChunkOutput> = jobs
                 .par_iter()
-                .map_init(Worker::default, |worker, &(c, len)| plan.chunk(c, len, worker))
+                .map_init(Worker::default, |worker, &(c, len)| {
+                    plan.chunk(c, len, worker)
+                })
                 .collect();
             for (&(c, len), output) in jobs.iter().zip(outputs) {
+                let written_before = writer.count;
                 let mut prefix_stats = output.stats;
                 let mut generated = len;
                 let mut new_stats = output.stats;
@@ -406,6 +412,20 @@ pub fn generate(
                     }
                     prefix_stats = longer.stats;
                     records = longer.records;
+                }
+                barren = if writer.count == written_before {
+                    barren + 1
+                } else {
+                    0
+                };
+                if barren >= BARREN_CHUNKS {
+                    let written = done + writer.count;
+                    writer.discard();
+                    return Err(Error::Exhausted {
+                        dir: dir.to_path_buf(),
+                        written,
+                        chunks: barren,
+                    });
                 }
             }
             chunk = last;

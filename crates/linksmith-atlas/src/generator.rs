@@ -264,14 +264,21 @@ impl Worker {
             return None;
         }
 
-        let ground: [u8; MAX_JOINTS] = std::array::from_fn(|k| u8::from(k >= n || topology.ground[k]));
+        let ground: [u8; MAX_JOINTS] =
+            std::array::from_fn(|k| u8::from(k >= n || topology.ground[k]));
         let adjacency = topology.adjacency();
         let Ok(mechanism) = mechanism_from_row(n, &ground, &adjacency, &positions) else {
             stats.invalid += 1;
             return None;
         };
         let linkage = Linkage::new(&mechanism);
-        if !simulate(&linkage, mechanism.positions(), &self.full_angles, &mut self.paths).is_full()
+        if !simulate(
+            &linkage,
+            mechanism.positions(),
+            &self.full_angles,
+            &mut self.paths,
+        )
+        .is_full()
         {
             stats.locked += 1;
             return None;
@@ -362,7 +369,7 @@ impl Worker {
         let slack = margin * (a + b);
         let low = (a - b).abs() + slack;
         let high = a + b - slack;
-        if !(low < high) {
+        if low >= high {
             return false;
         }
         let (low2, high2) = (low * low, high * high);
@@ -405,8 +412,14 @@ fn solve_rows(
 ) -> bool {
     let (below_x, above_x) = xs.split_at_mut(k * steps);
     let (below_y, above_y) = ys.split_at_mut(k * steps);
-    let (xi, yi) = (&below_x[i * steps..][..steps], &below_y[i * steps..][..steps]);
-    let (xj, yj) = (&below_x[j * steps..][..steps], &below_y[j * steps..][..steps]);
+    let (xi, yi) = (
+        &below_x[i * steps..][..steps],
+        &below_y[i * steps..][..steps],
+    );
+    let (xj, yj) = (
+        &below_x[j * steps..][..steps],
+        &below_y[j * steps..][..steps],
+    );
     let (xk, yk) = (&mut above_x[..steps], &mut above_y[..steps]);
     let mut ok = true;
     for t in 0..steps {
@@ -448,8 +461,8 @@ mod tests {
             assert_eq!(ra.curve, rb.curve);
         }
         for r in &a.records {
-            let m = mechanism_from_row(r.n as usize, &r.ground, &r.adjacency, &r.positions)
-                .unwrap();
+            let m =
+                mechanism_from_row(r.n as usize, &r.ground, &r.adjacency, &r.positions).unwrap();
             assert!(m.redundant_joints().is_empty());
         }
     }

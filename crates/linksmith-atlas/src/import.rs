@@ -254,7 +254,10 @@ fn write_import(
                     continue;
                 }
             };
-            if writer.as_ref().is_some_and(|w| w.count() >= IMPORT_SHARD_SIZE) {
+            if writer
+                .as_ref()
+                .is_some_and(|w| w.count() >= IMPORT_SHARD_SIZE)
+            {
                 shards.push(writer.take().expect("checked").finish()?);
             }
             if writer.is_none() {

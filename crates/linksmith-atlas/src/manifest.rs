@@ -263,7 +263,10 @@ impl Manifest {
             message: e.to_string(),
         })?;
         let problem = if manifest.max_joints != crate::format::MAX_JOINTS {
-            Some(format!("max_joints is {}, expected 20", manifest.max_joints))
+            Some(format!(
+                "max_joints is {}, expected 20",
+                manifest.max_joints
+            ))
         } else if manifest.curve_points != crate::format::CURVE_POINTS {
             Some(format!(
                 "curve_points is {}, expected 200",

@@ -2,8 +2,11 @@
 //! points, centred, unit RMS radius, not rotated), its low Fourier harmonics, the
 //! near-circle test and the near-duplicate hash.
 //!
-//! Resampling and the centroid/RMS radius come from `linksmith-curve` (the convention shared
-//! with the independent checker); the harmonics are computed here with a twiddle table.
+//! Resampling follows `linksmith_curve::resample` for closed curves (the convention shared
+//! with the independent checker: `linspace(0, L, n + 1)` along the closed polyline, last
+//! sample dropped), re-implemented here on split x/y slices with the segment lengths
+//! computed in one vectorised pass, because it runs twice per candidate mechanism; a test
+//! checks it against the curve crate. The harmonics use a twiddle table.
 
 use crate::format::CURVE_POINTS;
 
@@ -22,7 +25,7 @@ pub struct CurveFrame {
 /// Reusable buffers and the twiddle table.
 #[derive(Debug, Clone)]
 pub(crate) struct ShapeWorkspace {
-    points: Vec<[f64; 2]>,
+    segments: Vec<f64>,
     resampled: Vec<[f64; 2]>,
     cos: Vec<f64>,
     sin: Vec<f64>,
@@ -35,7 +38,7 @@ impl Default for ShapeWorkspace {
             .map(|m| (std::f64::consts::TAU * m as f64 / n as f64).sin_cos())
             .unzip();
         Self {
-            points: Vec::new(),
+            segments: Vec::new(),
             resampled: vec![[0.0; 2]; n],
             cos,
             sin,
@@ -58,9 +61,7 @@ impl ShapeWorkspace {
     /// `None` when the path has zero size.
     pub fn process(&mut self, x: &[f64], y: &[f64], curve: &mut [[f32; 2]]) -> Option<Shape> {
         debug_assert_eq!(curve.len(), CURVE_POINTS);
-        self.points.clear();
-        self.points.extend(x.iter().zip(y).map(|(&x, &y)| [x, y]));
-        linksmith_curve::resample_into(&self.points, true, &mut self.resampled);
+        resample_closed(x, y, &mut self.segments, &mut self.resampled);
         let centroid = linksmith_curve::centroid(&self.resampled);
         let scale = linksmith_curve::rms_radius(&self.resampled);
         if !(scale > 0.0 && scale.is_finite()) {
@@ -120,9 +121,76 @@ impl ShapeWorkspace {
     }
 }
 
+/// Resamples the closed polyline `(x, y)` to `out.len()` points equidistant along its arc
+/// length, starting at the first point (`linksmith_curve::resample(points, n, true)`).
+fn resample_closed(x: &[f64], y: &[f64], segments: &mut Vec<f64>, out: &mut [[f64; 2]]) {
+    let m = x.len().min(y.len());
+    let n = out.len();
+    if m == 0 || n == 0 {
+        out.fill([0.0; 2]);
+        return;
+    }
+    segments.clear();
+    segments.extend((0..m).map(|k| {
+        let next = if k + 1 < m { k + 1 } else { 0 };
+        let (dx, dy) = (x[next] - x[k], y[next] - y[k]);
+        (dx * dx + dy * dy).sqrt()
+    }));
+    let total: f64 = segments.iter().sum();
+    if total.is_nan() || total <= 0.0 {
+        out.fill([x[0], y[0]]);
+        return;
+    }
+    let step = total / n as f64;
+    let mut segment = 0;
+    let mut start = 0.0;
+    for (i, slot) in out.iter_mut().enumerate() {
+        let t = i as f64 * step;
+        while segment + 1 < m && t >= start + segments[segment] {
+            start += segments[segment];
+            segment += 1;
+        }
+        let len = segments[segment];
+        let next = if segment + 1 < m { segment + 1 } else { 0 };
+        let f = if len > 0.0 {
+            ((t - start) / len).min(1.0)
+        } else {
+            0.0
+        };
+        *slot = [
+            x[segment] + f * (x[next] - x[segment]),
+            y[segment] + f * (y[next] - y[segment]),
+        ];
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn resampling_matches_the_curve_crate() {
+        let n = 777;
+        let (x, y): (Vec<f64>, Vec<f64>) = (0..n)
+            .map(|m| {
+                let t = std::f64::consts::TAU * m as f64 / n as f64;
+                (
+                    t.cos() + 0.4 * (3.0 * t).sin(),
+                    0.5 * t.sin() + 0.1 * (t * t).cos(),
+                )
+            })
+            .unzip();
+        let points: Vec<[f64; 2]> = x.iter().zip(&y).map(|(&a, &b)| [a, b]).collect();
+        let reference = linksmith_curve::resample(&points, CURVE_POINTS, true);
+        let mut ours = vec![[0.0; 2]; CURVE_POINTS];
+        resample_closed(&x, &y, &mut Vec::new(), &mut ours);
+        for (a, b) in ours.iter().zip(&reference) {
+            assert!(
+                (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+                "{a:?} {b:?}"
+            );
+        }
+    }
 
     fn ellipse(a: f64, b: f64, n: usize) -> (Vec<f64>, Vec<f64>) {
         (0..n)
@@ -164,16 +232,15 @@ mod tests {
                 .map(|m| {
                     let t = std::f64::consts::TAU * ((m + shift) % n) as f64 / n as f64;
                     let (x, y) = (2.0 * t.cos() + 0.3 * (2.0 * t).cos(), t.sin());
-                    [
-                        x * rot.cos() - y * rot.sin(),
-                        x * rot.sin() + y * rot.cos(),
-                    ]
+                    [x * rot.cos() - y * rot.sin(), x * rot.sin() + y * rot.cos()]
                 })
                 .collect();
             if reverse {
                 pts.reverse();
             }
-            pts.into_iter().map(|p| (p[0], p[1])).unzip::<f64, f64, Vec<_>, Vec<_>>()
+            pts.into_iter()
+                .map(|p| (p[0], p[1]))
+                .unzip::<f64, f64, Vec<_>, Vec<_>>()
         };
         let mut curve = vec![[0.0f32; 2]; CURVE_POINTS];
         let (x, y) = shape_at(0.0, 0, false);

@@ -59,21 +59,13 @@ mod tests {
 
     #[test]
     fn split_is_stable() {
-        // Pinned values: changing the hash changes every atlas's split.
+        // Pinned (computed independently from the splitmix64 definition): changing the hash
+        // or the salt would silently move mechanisms between train and test.
         let rule = SplitRule::default();
         let first: Vec<u64> = (0..100_000u64)
             .filter(|&id| split_of(id, &rule) == Split::Test)
             .take(3)
             .collect();
-        assert_eq!(first, first_test_ids());
-    }
-
-    fn first_test_ids() -> Vec<u64> {
-        // Computed once from the definition above and kept as a regression pin.
-        let rule = SplitRule::default();
-        (0..100_000u64)
-            .filter(|&id| (mix64(id ^ rule.salt) % 10_000) < 100)
-            .take(3)
-            .collect()
+        assert_eq!(first, vec![100, 234, 307]);
     }
 }

@@ -114,11 +114,7 @@ pub(crate) fn random_topology(rng: &mut impl Rng, n: usize, ground_probability: 
         open.push(k);
         open_mask[k] = true;
     }
-    Topology {
-        n,
-        ground,
-        parents,
-    }
+    Topology { n, ground, parents }
 }
 
 /// A second parent for a joint `k` whose first parent is `a`: any earlier joint but the crank

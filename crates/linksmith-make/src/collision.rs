@@ -15,7 +15,9 @@ use linksmith_mech::Mechanism;
 use serde::Serialize;
 
 use crate::error::Result;
-use crate::geometry::{distance_point_segment, distance_segment_segment, point_crosses_moving_segment};
+use crate::geometry::{
+    distance_point_segment, distance_segment_segment, point_crosses_moving_segment,
+};
 use crate::layering::LayerOptions;
 use crate::motion::{Motion, median_link_length};
 
@@ -155,7 +157,14 @@ pub fn collisions_in_motion(
             }
             if options.sweep {
                 let crossing = motion.frames.windows(2).position(|w| {
-                    point_crosses_moving_segment(w[0][joint], w[1][joint], w[0][a], w[0][b], w[1][a], w[1][b])
+                    point_crosses_moving_segment(
+                        w[0][joint],
+                        w[1][joint],
+                        w[0][a],
+                        w[0][b],
+                        w[1][a],
+                        w[1][b],
+                    )
                 });
                 if let Some(step) = crossing {
                     obstructions.push(PinObstruction {

@@ -66,7 +66,14 @@ pub fn distance_segment_segment(p1: Point, p2: Point, q1: Point, q2: Point) -> f
 /// moves from `a0b0` to `a1b1` over the same interval, judged by a change of side of the
 /// segment's line while the point projects inside the segment at both ends. It catches a
 /// pin that jumps across a link between two sampled crank angles.
-pub fn point_crosses_moving_segment(p0: Point, p1: Point, a0: Point, b0: Point, a1: Point, b1: Point) -> bool {
+pub fn point_crosses_moving_segment(
+    p0: Point,
+    p1: Point,
+    a0: Point,
+    b0: Point,
+    a1: Point,
+    b1: Point,
+) -> bool {
     let side0 = cross(sub(b0, a0), sub(p0, a0));
     let side1 = cross(sub(b1, a1), sub(p1, a1));
     if !((side0 > 0.0 && side1 < 0.0) || (side0 < 0.0 && side1 > 0.0)) {
@@ -86,7 +93,12 @@ mod tests {
 
     #[test]
     fn crossing_segments_have_zero_distance() {
-        assert!(segments_cross([0.0, 0.0], [2.0, 2.0], [0.0, 2.0], [2.0, 0.0]));
+        assert!(segments_cross(
+            [0.0, 0.0],
+            [2.0, 2.0],
+            [0.0, 2.0],
+            [2.0, 0.0]
+        ));
         assert_eq!(
             distance_segment_segment([0.0, 0.0], [2.0, 2.0], [0.0, 2.0], [2.0, 0.0]),
             0.0
@@ -96,7 +108,12 @@ mod tests {
     #[test]
     fn touching_and_collinear_overlap_count_as_contact() {
         // T contact: an end point on the other segment.
-        assert!(!segments_cross([0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [1.0, 1.0]));
+        assert!(!segments_cross(
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [1.0, 0.0],
+            [1.0, 1.0]
+        ));
         assert!(distance_segment_segment([0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [1.0, 1.0]) < 1e-15);
         // Collinear overlap.
         assert!(distance_segment_segment([0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [3.0, 0.0]) < 1e-15);
@@ -114,15 +131,39 @@ mod tests {
     #[test]
     fn point_segment_distance_clamps_to_the_ends() {
         assert!((distance_point_segment([3.0, 4.0], [0.0, 0.0], [0.0, 0.0]) - 5.0).abs() < 1e-15);
-        assert!((distance_point_segment([-1.0, 1.0], [0.0, 0.0], [2.0, 0.0]) - 2f64.sqrt()).abs() < 1e-15);
+        assert!(
+            (distance_point_segment([-1.0, 1.0], [0.0, 0.0], [2.0, 0.0]) - 2f64.sqrt()).abs()
+                < 1e-15
+        );
         assert!((distance_point_segment([1.0, 1.0], [0.0, 0.0], [2.0, 0.0]) - 1.0).abs() < 1e-15);
     }
 
     #[test]
     fn a_point_jumping_across_a_link_is_caught() {
         let (a, b) = ([0.0, 0.0], [2.0, 0.0]);
-        assert!(point_crosses_moving_segment([1.0, 0.3], [1.0, -0.3], a, b, a, b));
-        assert!(!point_crosses_moving_segment([3.0, 0.3], [3.0, -0.3], a, b, a, b));
-        assert!(!point_crosses_moving_segment([1.0, 0.3], [1.0, 0.1], a, b, a, b));
+        assert!(point_crosses_moving_segment(
+            [1.0, 0.3],
+            [1.0, -0.3],
+            a,
+            b,
+            a,
+            b
+        ));
+        assert!(!point_crosses_moving_segment(
+            [3.0, 0.3],
+            [3.0, -0.3],
+            a,
+            b,
+            a,
+            b
+        ));
+        assert!(!point_crosses_moving_segment(
+            [1.0, 0.3],
+            [1.0, 0.1],
+            a,
+            b,
+            a,
+            b
+        ));
     }
 }

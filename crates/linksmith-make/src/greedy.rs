@@ -52,68 +52,132 @@ impl Incidence {
     }
 }
 
-/// Places links in `order`; `None` when some link has no admissible place.
-fn place_in_order(problem: &Problem, incidence: &Incidence, order: &[usize]) -> Option<Vec<usize>> {
-    const UNSET: usize = usize::MAX;
-    let n = problem.links;
-    let mut layer = vec![UNSET; n];
-    let mut count = 0usize;
-    for &x in order {
-        // Candidate c in doubled coordinates: layer l sits at 2l+1, a new layer inserted
-        // below layer l at 2l (2*count appends on top).
-        let admissible = |c: usize| -> bool {
-            let coord = |e: usize| 2 * layer[e] + 1;
-            if c % 2 == 1 {
-                let l = (c - 1) / 2;
-                if (0..n).any(|y| layer[y] == l && problem.conflict[x][y]) {
-                    return false;
-                }
-            }
-            for &p in &incidence.obstacle[x] {
-                let pin = &problem.pins[p];
-                let placed = pin.attached.iter().filter(|&&e| layer[e] != UNSET);
-                let (mut lo, mut hi) = (usize::MAX, 0);
-                for &e in placed {
-                    lo = lo.min(coord(e));
-                    hi = hi.max(coord(e));
-                }
-                if lo <= c && c <= hi {
-                    return false;
-                }
-            }
-            for &p in &incidence.attached[x] {
-                let pin = &problem.pins[p];
-                let (mut lo, mut hi) = (c, c);
-                for &e in pin.attached.iter().filter(|&&e| layer[e] != UNSET) {
-                    lo = lo.min(coord(e));
-                    hi = hi.max(coord(e));
-                }
-                if pin
-                    .obstacles
-                    .iter()
-                    .any(|&o| layer[o] != UNSET && lo <= coord(o) && coord(o) <= hi)
-                {
-                    return false;
-                }
-            }
-            true
-        };
-        let join = (0..count).map(|l| 2 * l + 1).find(|&c| admissible(c));
-        let chosen = join.or_else(|| (0..=count).rev().map(|l| 2 * l).find(|&c| admissible(c)))?;
-        if chosen % 2 == 1 {
-            layer[x] = (chosen - 1) / 2;
-        } else {
-            let at = chosen / 2;
-            for l in layer.iter_mut() {
-                if *l != UNSET && *l >= at {
-                    *l += 1;
-                }
-            }
-            layer[x] = at;
-            count += 1;
+const UNSET: usize = usize::MAX;
+
+/// Can link `x` go to candidate `c` (doubled coordinates: existing layer `l` sits at
+/// `2l+1`, a new layer inserted below layer `l` at `2l`) given the placed links?
+fn admissible(
+    problem: &Problem,
+    incidence: &Incidence,
+    layer: &[usize],
+    x: usize,
+    c: usize,
+) -> bool {
+    let coord = |e: usize| 2 * layer[e] + 1;
+    if c % 2 == 1 {
+        let l = (c - 1) / 2;
+        if (0..problem.links).any(|y| layer[y] == l && problem.conflict[x][y]) {
+            return false;
         }
     }
+    for &p in &incidence.obstacle[x] {
+        let pin = &problem.pins[p];
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        for &e in pin.attached.iter().filter(|&&e| layer[e] != UNSET) {
+            lo = lo.min(coord(e));
+            hi = hi.max(coord(e));
+        }
+        if lo <= c && c <= hi {
+            return false;
+        }
+    }
+    for &p in &incidence.attached[x] {
+        let pin = &problem.pins[p];
+        let (mut lo, mut hi) = (c, c);
+        for &e in pin.attached.iter().filter(|&&e| layer[e] != UNSET) {
+            lo = lo.min(coord(e));
+            hi = hi.max(coord(e));
+        }
+        if pin
+            .obstacles
+            .iter()
+            .any(|&o| layer[o] != UNSET && lo <= coord(o) && coord(o) <= hi)
+        {
+            return false;
+        }
+    }
+    true
+}
+
+/// Puts link `x` at candidate `c`; returns the new layer count.
+fn put(layer: &mut [usize], count: usize, x: usize, c: usize) -> usize {
+    if c % 2 == 1 {
+        layer[x] = (c - 1) / 2;
+        count
+    } else {
+        let at = c / 2;
+        for l in layer.iter_mut() {
+            if *l != UNSET && *l >= at {
+                *l += 1;
+            }
+        }
+        layer[x] = at;
+        count + 1
+    }
+}
+
+/// Places links in `order`; `None` when some link has no admissible place.
+fn place_in_order(problem: &Problem, incidence: &Incidence, order: &[usize]) -> Option<Vec<usize>> {
+    let mut layer = vec![UNSET; problem.links];
+    let mut count = 0usize;
+    for &x in order {
+        let join = (0..count)
+            .map(|l| 2 * l + 1)
+            .find(|&c| admissible(problem, incidence, &layer, x, c));
+        let chosen = join.or_else(|| {
+            (0..=count)
+                .rev()
+                .map(|l| 2 * l)
+                .find(|&c| admissible(problem, incidence, &layer, x, c))
+        })?;
+        count = put(&mut layer, count, x, chosen);
+    }
     Some(layer)
+}
+
+/// Exact feasibility by backtracking over every relative order of the links (each link
+/// tries every existing layer and every insertion point). `None` when `node_limit` search
+/// nodes were not enough to decide.
+pub(crate) fn exists_layering(problem: &Problem, node_limit: usize) -> Option<bool> {
+    fn descend(
+        problem: &Problem,
+        incidence: &Incidence,
+        order: &[usize],
+        layer: &mut Vec<usize>,
+        count: usize,
+        nodes: &mut usize,
+        limit: usize,
+    ) -> Option<bool> {
+        let Some((&x, rest)) = order.split_first() else {
+            return Some(true);
+        };
+        for c in 0..=2 * count {
+            *nodes += 1;
+            if *nodes > limit {
+                return None;
+            }
+            if !admissible(problem, incidence, layer, x, c) {
+                continue;
+            }
+            let saved = layer.clone();
+            let next = put(layer, count, x, c);
+            if descend(problem, incidence, rest, layer, next, nodes, limit)? {
+                return Some(true);
+            }
+            *layer = saved;
+        }
+        Some(false)
+    }
+    let incidence = Incidence::new(problem);
+    let mut order: Vec<usize> = (0..problem.links).collect();
+    order.sort_by_key(|&e| {
+        std::cmp::Reverse(incidence.obstacle[e].len() + incidence.attached[e].len())
+    });
+    let mut layer = vec![UNSET; problem.links];
+    let mut nodes = 0;
+    descend(
+        problem, &incidence, &order, &mut layer, 0, &mut nodes, node_limit,
+    )
 }
 
 fn layer_count(layers: &[usize]) -> usize {
@@ -212,14 +276,38 @@ mod tests {
     }
 
     #[test]
+    fn exhaustive_search_decides_small_problems() {
+        let pins = vec![Pin {
+            joint: 0,
+            attached: vec![0, 1],
+            obstacles: vec![2],
+        }];
+        let p = problem(3, &[[0, 1]], pins);
+        assert_eq!(exists_layering(&p, 10_000), Some(true));
+    }
+
+    #[test]
     fn gets_stuck_on_an_impossible_order() {
         // Links 0,1,2 pairwise on pins; each must avoid the span of the other two.
         let pins = vec![
-            Pin { joint: 0, attached: vec![0, 1], obstacles: vec![2] },
-            Pin { joint: 1, attached: vec![1, 2], obstacles: vec![0] },
-            Pin { joint: 2, attached: vec![0, 2], obstacles: vec![1] },
+            Pin {
+                joint: 0,
+                attached: vec![0, 1],
+                obstacles: vec![2],
+            },
+            Pin {
+                joint: 1,
+                attached: vec![1, 2],
+                obstacles: vec![0],
+            },
+            Pin {
+                joint: 2,
+                attached: vec![0, 2],
+                obstacles: vec![1],
+            },
         ];
         let p = problem(3, &[[0, 1], [1, 2], [0, 2]], pins);
         assert_eq!(greedy_layering(&p, 50, 3), None);
+        assert_eq!(exists_layering(&p, 10_000), Some(false));
     }
 }

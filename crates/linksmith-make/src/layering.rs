@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::collision::{CollisionReport, collisions};
 use crate::error::{Error, Result};
-use crate::greedy::greedy_layering;
+use crate::greedy::{exists_layering, greedy_layering};
 use crate::milp::{self, MilpOutcome};
 use crate::problem::Problem;
 use crate::tabu::tabu_layering;
@@ -205,20 +205,38 @@ pub fn layer_assignment_for(
         {
             return Err(Error::TooManyLayers {
                 max_layers: max,
-                needed: if layering.optimal { layering.layers } else { lower_bound.max(max + 1) },
+                needed: if layering.optimal {
+                    layering.layers
+                } else {
+                    lower_bound.max(max + 1)
+                },
             });
         }
         Ok(layering)
     };
-    let greedy = improve(&problem, greedy, lower_bound, started + options.time_limit / 4);
-    let upper = greedy.as_ref().map(|g| g.iter().map(|&l| l + 1).max().unwrap_or(0));
+    let greedy = improve(
+        &problem,
+        greedy,
+        lower_bound,
+        started + options.time_limit / 4,
+    );
+    let upper = greedy
+        .as_ref()
+        .map(|g| g.iter().map(|&l| l + 1).max().unwrap_or(0));
     if let (Some(g), Some(ub)) = (&greedy, upper)
         && ub <= lower_bound
     {
         return finish(g, true, false);
     }
     let k = upper.unwrap_or(problem.links);
-    let outcome = milp::solve(&problem, k, lower_bound, greedy.as_deref(), options.time_limit, true)?;
+    let outcome = milp::solve(
+        &problem,
+        k,
+        lower_bound,
+        greedy.as_deref(),
+        options.time_limit,
+        true,
+    )?;
     match (outcome, greedy) {
         (MilpOutcome::Solved { layers, optimal }, greedy) => {
             if problem.satisfied_by(&layers) {
@@ -228,7 +246,9 @@ pub fn layer_assignment_for(
                 // trusted.
                 finish(&g, false, true)
             } else {
-                Err(Error::Solver("the MILP returned an invalid layering".into()))
+                Err(Error::Solver(
+                    "the MILP returned an invalid layering".into(),
+                ))
             }
         }
         (MilpOutcome::Infeasible, Some(g)) => {
@@ -266,7 +286,14 @@ fn improve(
         if count <= lower_bound || Instant::now() >= deadline {
             return Some(best);
         }
-        match tabu_layering(problem, count - 1, &best, deadline, ITERATIONS, count as u64) {
+        match tabu_layering(
+            problem,
+            count - 1,
+            &best,
+            deadline,
+            ITERATIONS,
+            count as u64,
+        ) {
             Some(z) => best = z,
             None => return Some(best),
         }
@@ -277,6 +304,9 @@ fn improve(
 fn feasible(problem: &Problem, time_limit: Duration) -> Option<bool> {
     if greedy_layering(problem, 60, 7).is_some() {
         return Some(true);
+    }
+    if let Some(answer) = exists_layering(problem, 200_000) {
+        return Some(answer);
     }
     match milp::solve(problem, problem.links, 1, None, time_limit, false) {
         Ok(MilpOutcome::Solved { .. }) => Some(true),

@@ -28,6 +28,9 @@
 //! The MILP backend is microlp (pure Rust); the `highs` feature switches to HiGHS.
 
 #![deny(missing_docs)]
+// Links, layers and joints are numbers that index several tables at once in the model
+// code; index loops say that more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
 
 mod collision;
 mod error;
@@ -42,13 +45,13 @@ mod tabu;
 mod verify;
 
 pub use collision::{
-    CONTACT_TOLERANCE_FRACTION, CollisionReport, ContactCause, LinkContact, PinObstruction, collisions,
-    collisions_in_motion,
+    CONTACT_TOLERANCE_FRACTION, CollisionReport, ContactCause, LinkContact, PinObstruction,
+    collisions, collisions_in_motion,
 };
 pub use error::{Error, Result};
 pub use layering::{
-    DEFAULT_CLEARANCE_FRACTION, LayerOptions, Layering, PinSpan, first_manufacturable, layer_assignment,
-    layer_assignment_for, pin_spans,
+    DEFAULT_CLEARANCE_FRACTION, LayerOptions, Layering, PinSpan, first_manufacturable,
+    layer_assignment, layer_assignment_for, pin_spans,
 };
 pub use milp::BACKEND;
 pub use motion::{Motion, median_link_length};

@@ -27,8 +27,8 @@
 use std::time::Duration;
 
 use good_lp::{
-    Expression, ProblemVariables, ResolutionError, Solution, SolverModel, Variable, WithInitialSolution,
-    WithTimeLimit, variable,
+    Expression, ProblemVariables, ResolutionError, Solution, SolverModel, Variable,
+    WithInitialSolution, WithTimeLimit, variable,
 };
 
 use crate::error::{Error, Result};
@@ -46,7 +46,11 @@ pub(crate) enum MilpOutcome {
 }
 
 /// Name of the compiled-in backend.
-pub const BACKEND: &str = if cfg!(feature = "highs") { "highs" } else { "microlp" };
+pub const BACKEND: &str = if cfg!(feature = "highs") {
+    "highs"
+} else {
+    "microlp"
+};
 
 /// Solves `problem` with at most `max_layers` layers and at least `lower_bound`, optionally
 /// seeded with `initial` (a valid layering using at most `max_layers` layers).
@@ -75,7 +79,9 @@ pub(crate) fn solve(
         .collect();
     let y: Vec<Variable> = (0..k)
         .map(|l| {
-            let v = variable().min(if l < lower_bound { 1.0 } else { 0.0 }).max(1.0);
+            let v = variable()
+                .min(if l < lower_bound { 1.0 } else { 0.0 })
+                .max(1.0);
             vars.add(v)
         })
         .collect();
@@ -84,7 +90,11 @@ pub(crate) fn solve(
         .collect();
     let s: Vec<Vec<Variable>> = pins
         .iter()
-        .map(|_| (0..k).map(|_| vars.add(variable().min(0.0).max(1.0))).collect())
+        .map(|_| {
+            (0..k)
+                .map(|_| vars.add(variable().min(0.0).max(1.0)))
+                .collect()
+        })
         .collect();
 
     let objective: Expression = if minimise {
@@ -198,7 +208,9 @@ pub(crate) fn solve(
         }
         Err(ResolutionError::Infeasible) => Ok(MilpOutcome::Infeasible),
         Err(ResolutionError::Other(text)) => Ok(MilpOutcome::GaveUp(text.to_string())),
-        Err(ResolutionError::Str(text)) if text.contains("ime limit") => Ok(MilpOutcome::GaveUp(text)),
+        Err(ResolutionError::Str(text)) if text.contains("ime limit") => {
+            Ok(MilpOutcome::GaveUp(text))
+        }
         Err(other) => Err(Error::Solver(other.to_string())),
     }
 }

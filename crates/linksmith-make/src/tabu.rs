@@ -71,7 +71,10 @@ impl<'a> Search<'a> {
 
     /// Violations touching link `x` if it sat on `layer`.
     fn local_cost(&self, z: &[usize], x: usize, layer: usize) -> usize {
-        let conflicts = self.neighbours[x].iter().filter(|&&y| z[y] == layer).count();
+        let conflicts = self.neighbours[x]
+            .iter()
+            .filter(|&&y| z[y] == layer)
+            .count();
         let pins: usize = self.attached_to[x]
             .iter()
             .chain(&self.obstacle_of[x])
@@ -84,7 +87,10 @@ impl<'a> Search<'a> {
         let n = self.problem.links;
         let mut cost = 0;
         for a in 0..n {
-            cost += self.neighbours[a].iter().filter(|&&b| b > a && z[b] == z[a]).count();
+            cost += self.neighbours[a]
+                .iter()
+                .filter(|&&b| b > a && z[b] == z[a])
+                .count();
         }
         for p in 0..self.problem.pins.len() {
             if !self.problem.pins[p].obstacles.is_empty() {
@@ -111,7 +117,10 @@ pub(crate) fn tabu_layering(
     }
     let search = Search::new(problem);
     let mut rng = Rng(seed | 1);
-    let mut z: Vec<usize> = start.iter().map(|&l| if l < k { l } else { rng.below(k) }).collect();
+    let mut z: Vec<usize> = start
+        .iter()
+        .map(|&l| if l < k { l } else { rng.below(k) })
+        .collect();
     let mut cost = search.total_cost(&z);
     let mut best_cost = cost;
     let mut tabu = vec![vec![0usize; k]; n];

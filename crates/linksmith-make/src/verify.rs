@@ -81,7 +81,10 @@ pub fn verify_with_tolerance(
     if let Some(&top) = layer.iter().max()
         && top >= layering.layers
     {
-        bad.push(format!("layer {top} used but the layering claims {} layers", layering.layers));
+        bad.push(format!(
+            "layer {top} used but the layering claims {} layers",
+            layering.layers
+        ));
     }
     for a in 0..edges.len() {
         for b in a + 1..edges.len() {
@@ -118,7 +121,9 @@ pub fn verify_with_tolerance(
         if mechanism.ground()[joint] {
             continue;
         }
-        let own: Vec<usize> = (0..edges.len()).filter(|&e| edges[e].contains(&joint)).collect();
+        let own: Vec<usize> = (0..edges.len())
+            .filter(|&e| edges[e].contains(&joint))
+            .collect();
         let lo = own.iter().map(|&e| layer[e]).min().unwrap_or(0);
         let hi = own.iter().map(|&e| layer[e]).max().unwrap_or(0);
         let [u, v] = layering
@@ -152,7 +157,10 @@ pub fn verify_with_tolerance(
     }
     for pin in &layering.pins {
         if pin.joint >= mechanism.joint_count() || mechanism.ground()[pin.joint] {
-            bad.push(format!("pin entry for joint {} which is not a free joint", pin.joint));
+            bad.push(format!(
+                "pin entry for joint {} which is not a free joint",
+                pin.joint
+            ));
         }
     }
     bad

@@ -9,8 +9,11 @@ use linksmith_make::{LayerOptions, layer_assignment, verify};
 use linksmith_mech::Mechanism;
 
 fn fixture() -> Option<serde_json::Value> {
-    let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/benchmarks"))
-        .join("link-alphabet-solutions.json");
+    let path = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/benchmarks"
+    ))
+    .join("link-alphabet-solutions.json");
     match std::fs::read_to_string(&path) {
         Ok(text) => Some(serde_json::from_str(&text).expect("fixture parses")),
         Err(error) => {
@@ -35,15 +38,18 @@ fn mechanism(solution: &serde_json::Value) -> Mechanism {
 fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
     let Some(data) = fixture() else { return };
     let solutions = data["solutions"].as_array().expect("solutions");
+    // Defaults except a shorter MILP limit; LAYER_CLEARANCE_FRACTION and LAYER_SWEEP=1
+    // explore other analyses, LAYER_DUMP_DIR writes mechanism and layering files for
+    // `lsref.py layers`.
     let mut options = LayerOptions {
         time_limit: Duration::from_secs(2),
         ..LayerOptions::default()
     };
-    if let Some(f) = std::env::var("LAYER_CLEARANCE_FRACTION").ok().and_then(|v| v.parse::<f64>().ok()) {
-        options.clearance = Some(f);
-    }
-    if std::env::var("LAYER_SWEEP").is_ok_and(|v| v == "0") {
-        options.sweep = false;
+    let fraction = std::env::var("LAYER_CLEARANCE_FRACTION")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok());
+    if std::env::var("LAYER_SWEEP").is_ok_and(|v| v == "1") {
+        options.sweep = true;
     }
     let dump = std::env::var_os("LAYER_DUMP_DIR").map(PathBuf::from);
     let mut times = Vec::new();
@@ -61,7 +67,7 @@ fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
             .unwrap()
             + 1;
         let mut opts = options.clone();
-        if let Some(f) = std::env::var("LAYER_CLEARANCE_FRACTION").ok().and_then(|v| v.parse::<f64>().ok()) {
+        if let Some(f) = fraction {
             opts.clearance = Some(f * linksmith_make::median_link_length(&mech));
         }
         let layering = match layer_assignment(&mech, &opts) {
@@ -86,7 +92,11 @@ fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
         );
         if let Some(dir) = &dump {
             std::fs::create_dir_all(dir).unwrap();
-            std::fs::write(dir.join(format!("{letter}.mech.json")), mech.to_json_pretty()).unwrap();
+            std::fs::write(
+                dir.join(format!("{letter}.mech.json")),
+                mech.to_json_pretty(),
+            )
+            .unwrap();
             let out = serde_json::json!({
                 "layers": layering.layers,
                 "links": mech.edges().iter().zip(&layering.link_layers)
@@ -99,7 +109,10 @@ fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
             failures.push(format!("{letter}: invalid layering: {violations:?}"));
         }
         if layering.layers > reference {
-            failures.push(format!("{letter}: {} layers, reference {reference}", layering.layers));
+            failures.push(format!(
+                "{letter}: {} layers, reference {reference}",
+                layering.layers
+            ));
         }
     }
     times.sort_by(f64::total_cmp);

@@ -2,19 +2,30 @@
 //! target and the traced path, with its exact gradient with respect to every joint position
 //! (and, for open targets, the two ends of the crank-angle range).
 //!
-//! Variables: `x = [x_0, y_0, x_1, y_1, ...]` (all joint positions) and, for open targets,
-//! `t_start, t_end` appended. Closed targets are traced over a full turn sampled at `steps`
+//! Variables: `x = [x_0, y_0, x_1, y_1, ...]` (all joint positions), then for open targets
+//! `t_start, t_end`. Closed targets are traced over a full turn sampled at `steps`
 //! angles `2 pi k / steps`; open targets over `linspace(t_start, t_end, steps)`.
 //!
-//! `value = CD(target, path) + od_weight * OD_raw(target, path sampled at the target's
-//! point count)`, where CD uses every path sample and OD_raw (no `2 pi` factor) is the
-//! minimum over cyclic shifts and directions (closed) or over the two directions with ends
-//! matched (open).
+//! The path samples are first resampled at equal arc-length spacing (differentiably), as
+//! the final check does, so the objective measures shape and not how fast the crank drives
+//! the joint along it. Then `value = CD + od_weight * OD_raw`:
+//! - OD_raw (no `2 pi` factor) between the target and the path, both resampled to
+//!   `OD_OVERSAMPLING` times the target's point count: the minimum over cyclic shifts and
+//!   directions (closed) or over the two directions with ends matched (open). Whole-point
+//!   shifts leave up to half a spacing of sliding between two samplings of one curve; the
+//!   oversampling makes that floor negligible.
+//! - CD between the target and every `OD_OVERSAMPLING`-th resampled path point, measuring
+//!   each point's distance to the other curve's polyline rather than to its nearest sample:
+//!   two samplings of the same curve then score (nearly) zero, instead of a floor of about a
+//!   quarter of the spacing.
 
 use std::f64::consts::TAU;
 
 use linksmith_curve::OrderedDistancePlan;
 use linksmith_kin::{Adjoint, CrankAngles, Linkage, Trajectories, backward, simulate};
+
+/// Points of the ordered-distance comparison per target point.
+pub const OD_OVERSAMPLING: usize = 5;
 
 /// Objective settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -39,10 +50,9 @@ impl Default for ObjectiveOptions {
 pub struct Problem<'a> {
     linkage: &'a Linkage,
     target: &'a [[f64; 2]],
+    dense_target: &'a [[f64; 2]],
     closed: bool,
     steps: usize,
-    /// Path sample index of each target point's OD partner (before any shift).
-    od_indices: Vec<usize>,
     od_weight: f64,
     fixed_angles: Option<CrankAngles>,
 }
@@ -57,12 +67,15 @@ pub struct Scratch {
     path_gradient: Vec<[f64; 2]>,
     od_path: Vec<[f64; 2]>,
     od_gradient: Vec<[f64; 2]>,
-    nearest: Vec<(f64, usize)>,
+    sparse_path: Vec<[f64; 2]>,
+    sparse_gradient: Vec<[f64; 2]>,
     plan: OrderedDistancePlan,
+    resampler: ArcResampler,
 }
 
 impl Scratch {
-    /// Buffers for targets of `target_points` points.
+    /// Buffers for targets of `target_points` points (dense targets of
+    /// `OD_OVERSAMPLING * target_points`).
     pub fn new(target_points: usize) -> Self {
         Self {
             paths: Trajectories::default(),
@@ -71,11 +84,13 @@ impl Scratch {
             positions: Vec::new(),
             path: Vec::new(),
             path_gradient: Vec::new(),
-            od_path: vec![[0.0; 2]; target_points],
-            od_gradient: vec![[0.0; 2]; target_points],
-            nearest: Vec::new(),
-            plan: OrderedDistancePlan::new(target_points.max(1))
+            od_path: Vec::new(),
+            od_gradient: Vec::new(),
+            sparse_path: Vec::new(),
+            sparse_gradient: Vec::new(),
+            plan: OrderedDistancePlan::new((OD_OVERSAMPLING * target_points).max(1))
                 .expect("a plan for a positive point count"),
+            resampler: ArcResampler::default(),
         }
     }
 }
@@ -90,33 +105,27 @@ pub struct ObjectiveParts {
 }
 
 impl<'a> Problem<'a> {
-    /// A problem over `linkage` tracing `target` (working frame). `steps` is rounded to a
-    /// sample count that places every target point's OD partner on a sample.
+    /// A problem over `linkage` tracing `target` (working frame), sampling the crank at
+    /// `options.steps` angles (at least 8). `dense_target` is the same curve at
+    /// `OD_OVERSAMPLING` times the spacing density, with `dense_target[OD_OVERSAMPLING * i] =
+    /// target[i]` (closed: `OD_OVERSAMPLING * M` points; open: `OD_OVERSAMPLING * (M - 1) + 1`).
     pub fn new(
         linkage: &'a Linkage,
         target: &'a [[f64; 2]],
+        dense_target: &'a [[f64; 2]],
         closed: bool,
         options: ObjectiveOptions,
     ) -> Self {
-        let m = target.len();
-        let (steps, od_indices, fixed_angles) = if closed {
-            let stride = (options.steps / m).max(1);
-            let steps = stride * m;
-            let angles = CrankAngles::from_angles(
-                (0..steps).map(|k| TAU * k as f64 / steps as f64).collect(),
-            );
-            (steps, (0..m).map(|i| i * stride).collect(), Some(angles))
-        } else {
-            let stride = ((options.steps.saturating_sub(1)) / (m - 1).max(1)).max(1);
-            let steps = stride * (m - 1) + 1;
-            (steps, (0..m).map(|i| i * stride).collect(), None)
-        };
+        let steps = options.steps.max(8);
+        let fixed_angles = closed.then(|| {
+            CrankAngles::from_angles((0..steps).map(|k| TAU * k as f64 / steps as f64).collect())
+        });
         Self {
             linkage,
             target,
+            dense_target,
             closed,
             steps,
-            od_indices,
             od_weight: options.od_weight,
             fixed_angles,
         }
@@ -181,26 +190,41 @@ impl<'a> Problem<'a> {
         scratch
             .path
             .extend(px.iter().zip(py).map(|(&x, &y)| [x, y]));
-        for (slot, &index) in scratch.od_path.iter_mut().zip(&self.od_indices) {
-            *slot = scratch.path[index];
+        let dense = self.dense_target.len();
+        scratch.od_path.clear();
+        scratch.od_path.resize(dense, [0.0; 2]);
+        if !scratch
+            .resampler
+            .forward(&scratch.path, self.closed, &mut scratch.od_path)
+        {
+            return None;
         }
         let want_gradient = gradient.is_some();
-        scratch.path_gradient.clear();
-        scratch.path_gradient.resize(self.steps, [0.0; 2]);
-        let chamfer = chamfer_with_gradient(
+        let stride = OD_OVERSAMPLING;
+        scratch.sparse_path.clear();
+        scratch
+            .sparse_path
+            .extend(scratch.od_path.iter().step_by(stride.max(1)).copied());
+        scratch.sparse_gradient.clear();
+        scratch
+            .sparse_gradient
+            .resize(scratch.sparse_path.len(), [0.0; 2]);
+        let chamfer = polyline_chamfer(
             self.target,
-            &scratch.path,
-            want_gradient.then_some(&mut scratch.path_gradient[..]),
-            &mut scratch.nearest,
+            &scratch.sparse_path,
+            self.closed,
+            want_gradient.then_some(&mut scratch.sparse_gradient[..]),
         );
+        scratch.od_gradient.clear();
+        scratch.od_gradient.resize(dense, [0.0; 2]);
         let ordered_raw = if self.closed {
             let od = scratch
                 .plan
-                .ordered_distance(self.target, &scratch.od_path)
+                .ordered_distance(self.dense_target, &scratch.od_path)
                 .ok()?;
             if want_gradient {
                 linksmith_curve::ordered_distance_raw_grad(
-                    self.target,
+                    self.dense_target,
                     &scratch.od_path,
                     od.shift,
                     od.reversed,
@@ -211,7 +235,7 @@ impl<'a> Problem<'a> {
             od.raw
         } else {
             open_ordered_distance(
-                self.target,
+                self.dense_target,
                 &scratch.od_path,
                 want_gradient.then_some(&mut scratch.od_gradient[..]),
             )
@@ -222,10 +246,21 @@ impl<'a> Problem<'a> {
                 ordered_raw,
             });
         };
-        for (g, &index) in scratch.od_gradient.iter().zip(&self.od_indices) {
-            scratch.path_gradient[index][0] += self.od_weight * g[0];
-            scratch.path_gradient[index][1] += self.od_weight * g[1];
+        for g in scratch.od_gradient.iter_mut() {
+            g[0] *= self.od_weight;
+            g[1] *= self.od_weight;
         }
+        for (k, g) in scratch.sparse_gradient.iter().enumerate() {
+            scratch.od_gradient[k * stride][0] += g[0];
+            scratch.od_gradient[k * stride][1] += g[1];
+        }
+        scratch.path_gradient.clear();
+        scratch.path_gradient.resize(self.steps, [0.0; 2]);
+        scratch.resampler.backward(
+            &scratch.path,
+            &scratch.od_gradient,
+            &mut scratch.path_gradient,
+        );
         scratch.adjoint.reset(self.linkage, self.steps);
         {
             let (ax, ay) = scratch.adjoint.joint_mut(target_joint);
@@ -248,7 +283,7 @@ impl<'a> Problem<'a> {
             gradient[2 * j] = g[0];
             gradient[2 * j + 1] = g[1];
         }
-        if self.fixed_angles.is_none() {
+        if !self.closed {
             // dX_tip/dt = r (-sin t, cos t); the tip's adjoint now holds dL/dX_tip(t).
             let [pivot, tip] = self.linkage.crank();
             let (p, q) = (scratch.positions[pivot], scratch.positions[tip]);
@@ -271,6 +306,219 @@ impl<'a> Problem<'a> {
             ordered_raw,
         })
     }
+}
+
+/// Equal-arc-length resampling of a polyline with its reverse-mode derivative.
+///
+/// Closed: the loop `p_0 .. p_{T-1}, p_0` is sampled at arc positions `j L / M`; open: the
+/// polyline at `j L / (M - 1)`, both ends included. Output point `j` lies on segment `k` at
+/// fraction `w = (u_j - s_k) / l_k` (`s_k` the arc length before the segment, `l_k` its
+/// length), so it depends on the segment's ends directly and on every segment length through
+/// `u_j` and `s_k`; `backward` pushes adjoints along both routes in `O(T + M)`.
+#[derive(Debug, Default, Clone)]
+pub struct ArcResampler {
+    lengths: Vec<f64>,
+    cumulative: Vec<f64>,
+    picks: Vec<(usize, f64, f64)>,
+    length_adjoint: Vec<f64>,
+    start_adjoint: Vec<f64>,
+}
+
+impl ArcResampler {
+    /// Resamples `path` into `out` (its length is the point count). False when the path
+    /// has no length.
+    pub fn forward(&mut self, path: &[[f64; 2]], closed: bool, out: &mut [[f64; 2]]) -> bool {
+        self.forward_with_offset(path, closed, 0.0, out)
+    }
+
+    /// Like [`Self::forward`], for a closed loop starting `offset` point spacings along it
+    /// (point `j` at arc position `(j + offset) L / M`, wrapped); `offset` is ignored for open
+    /// paths.
+    pub fn forward_with_offset(
+        &mut self,
+        path: &[[f64; 2]],
+        closed: bool,
+        offset: f64,
+        out: &mut [[f64; 2]],
+    ) -> bool {
+        let t = path.len();
+        let segments = if closed { t } else { t.saturating_sub(1) };
+        if segments == 0 || out.is_empty() {
+            return false;
+        }
+        self.lengths.clear();
+        self.cumulative.clear();
+        self.cumulative.push(0.0);
+        for k in 0..segments {
+            let (a, b) = (path[k], path[(k + 1) % t]);
+            let l = (b[0] - a[0]).hypot(b[1] - a[1]);
+            self.lengths.push(l);
+            self.cumulative.push(self.cumulative[k] + l);
+        }
+        let total = self.cumulative[segments];
+        if !(total > 0.0 && total.is_finite()) {
+            return false;
+        }
+        let m = out.len();
+        self.picks.clear();
+        for (j, slot) in out.iter_mut().enumerate() {
+            let fraction = if closed {
+                ((j as f64 + offset) / m as f64).rem_euclid(1.0)
+            } else {
+                j as f64 / (m - 1).max(1) as f64
+            };
+            let u = total * fraction;
+            // The segment holding arc position u (the last one for u = L).
+            let k = (self.cumulative.partition_point(|&c| c <= u).max(1) - 1).min(segments - 1);
+            let l = self.lengths[k];
+            let w = if l > 0.0 {
+                ((u - self.cumulative[k]) / l).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let (a, b) = (path[k], path[(k + 1) % t]);
+            *slot = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])];
+            self.picks.push((k, w, fraction));
+        }
+        true
+    }
+
+    /// Adds `d(loss)/d(path)` to `path_gradient`, given `d(loss)/d(out)` of the last
+    /// [`Self::forward_with_offset`] on the same `path`; returns `d(loss)/d(offset)`.
+    pub fn backward(
+        &mut self,
+        path: &[[f64; 2]],
+        out_gradient: &[[f64; 2]],
+        path_gradient: &mut [[f64; 2]],
+    ) -> f64 {
+        let t = path.len();
+        let segments = self.lengths.len();
+        let total = self.cumulative[segments];
+        let points = out_gradient.len() as f64;
+        let mut offset_adjoint = 0.0;
+        self.length_adjoint.clear();
+        self.length_adjoint.resize(segments, 0.0);
+        self.start_adjoint.clear();
+        self.start_adjoint.resize(segments, 0.0);
+        let mut total_adjoint = 0.0;
+        for (&(k, w, fraction), g) in self.picks.iter().zip(out_gradient) {
+            let (ia, ib) = (k, (k + 1) % t);
+            let (a, b) = (path[ia], path[ib]);
+            path_gradient[ia][0] += (1.0 - w) * g[0];
+            path_gradient[ia][1] += (1.0 - w) * g[1];
+            path_gradient[ib][0] += w * g[0];
+            path_gradient[ib][1] += w * g[1];
+            let l = self.lengths[k];
+            if l > 0.0 && w > 0.0 && w < 1.0 {
+                let w_bar = g[0] * (b[0] - a[0]) + g[1] * (b[1] - a[1]);
+                total_adjoint += w_bar * fraction / l;
+                // u = (j + offset) L / M: du/d(offset) = L / M.
+                offset_adjoint += w_bar * total / points / l;
+                self.start_adjoint[k] -= w_bar / l;
+                self.length_adjoint[k] -= w_bar * w / l;
+            }
+        }
+        // s_k = sum of l_m for m < k; L = sum of all l_m.
+        let mut suffix = 0.0;
+        for m_index in (0..segments).rev() {
+            self.length_adjoint[m_index] += suffix + total_adjoint;
+            suffix += self.start_adjoint[m_index];
+        }
+        for k in 0..segments {
+            let l = self.lengths[k];
+            if l <= 0.0 {
+                continue;
+            }
+            let (ia, ib) = (k, (k + 1) % t);
+            let e = [
+                (path[ib][0] - path[ia][0]) / l,
+                (path[ib][1] - path[ia][1]) / l,
+            ];
+            let bar = self.length_adjoint[k];
+            path_gradient[ib][0] += bar * e[0];
+            path_gradient[ib][1] += bar * e[1];
+            path_gradient[ia][0] -= bar * e[0];
+            path_gradient[ia][1] -= bar * e[1];
+        }
+        offset_adjoint
+    }
+}
+
+/// Nearest point of segment `a -> b` to `p`: the fraction along it and the squared distance.
+#[inline(always)]
+fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
+    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+    let (fx, fy) = (p[0] - a[0], p[1] - a[1]);
+    let e2 = ex * ex + ey * ey;
+    let tau = if e2 > 0.0 {
+        ((fx * ex + fy * ey) / e2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (dx, dy) = (fx - tau * ex, fy - tau * ey);
+    (tau, dx * dx + dy * dy)
+}
+
+/// Symmetric point-to-polyline Chamfer distance: the mean over `a`'s points of the distance
+/// to `b`'s polyline plus the mean over `b`'s points of the distance to `a`'s polyline
+/// (both closed loops when `closed`). Adds the gradient with respect to `b` to `gradient_b`.
+pub fn polyline_chamfer(
+    a: &[[f64; 2]],
+    b: &[[f64; 2]],
+    closed: bool,
+    mut gradient_b: Option<&mut [[f64; 2]]>,
+) -> f64 {
+    let segments = |n: usize| if closed { n } else { n.saturating_sub(1) };
+    let nearest = |p: [f64; 2], curve: &[[f64; 2]]| -> (usize, f64, f64) {
+        let n = curve.len();
+        let mut best = (0usize, 0.0, f64::INFINITY);
+        for k in 0..segments(n).max(1) {
+            let (tau, d2) = nearest_on_segment(p, curve[k], curve[(k + 1) % n]);
+            if d2 < best.2 {
+                best = (k, tau, d2);
+            }
+        }
+        best
+    };
+    let (na, nb) = (a.len() as f64, b.len() as f64);
+    let mut sum_a = 0.0;
+    for &p in a {
+        let (k, tau, d2) = nearest(p, b);
+        let d = d2.sqrt();
+        sum_a += d;
+        if let Some(gradient) = gradient_b.as_deref_mut()
+            && d > 0.0
+        {
+            let (i, j) = (k, (k + 1) % b.len());
+            let x = [
+                b[i][0] + tau * (b[j][0] - b[i][0]),
+                b[i][1] + tau * (b[j][1] - b[i][1]),
+            ];
+            let u = [(x[0] - p[0]) / d / na, (x[1] - p[1]) / d / na];
+            gradient[i][0] += (1.0 - tau) * u[0];
+            gradient[i][1] += (1.0 - tau) * u[1];
+            gradient[j][0] += tau * u[0];
+            gradient[j][1] += tau * u[1];
+        }
+    }
+    let mut sum_b = 0.0;
+    for (index, &p) in b.iter().enumerate() {
+        let (k, tau, d2) = nearest(p, a);
+        let d = d2.sqrt();
+        sum_b += d;
+        if let Some(gradient) = gradient_b.as_deref_mut()
+            && d > 0.0
+        {
+            let (i, j) = (k, (k + 1) % a.len());
+            let x = [
+                a[i][0] + tau * (a[j][0] - a[i][0]),
+                a[i][1] + tau * (a[j][1] - a[i][1]),
+            ];
+            gradient[index][0] += (p[0] - x[0]) / d / nb;
+            gradient[index][1] += (p[1] - x[1]) / d / nb;
+        }
+    }
+    sum_a / na + sum_b / nb
 }
 
 /// Chamfer distance `mean_a min_b |a - b| + mean_b min_a |a - b|`, with the gradient with
@@ -390,9 +638,17 @@ mod tests {
             .enumerate()
             .map(|(i, p)| [p[0] + 0.01 * (i as f64).sin(), p[1] + 0.004 * (i as f64 * 0.7).cos()])
             .collect();
+        let dense_points = if closed {
+            OD_OVERSAMPLING * target.len()
+        } else {
+            OD_OVERSAMPLING * (target.len() - 1) + 1
+        };
+        let dense = linksmith_curve::resample(&target, dense_points, closed);
+        let target = dense.iter().step_by(OD_OVERSAMPLING).copied().collect::<Vec<_>>();
         let problem = Problem::new(
             &linkage,
             &target,
+            &dense,
             closed,
             ObjectiveOptions {
                 steps: 160,
@@ -440,6 +696,78 @@ mod tests {
     fn gradient_matches_finite_differences_open() {
         for seed in 0..4 {
             check_gradient(false, seed);
+        }
+    }
+
+    #[test]
+    fn polyline_chamfer_of_two_samplings_of_one_curve_is_tiny() {
+        let circle = |n: usize, offset: f64| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|k| {
+                    let t = TAU * (k as f64 + offset) / n as f64;
+                    [t.cos(), t.sin()]
+                })
+                .collect()
+        };
+        let (a, b) = (circle(200, 0.0), circle(200, 0.5));
+        let mut nearest = Vec::new();
+        let pointwise = chamfer_with_gradient(&a, &b, None, &mut nearest);
+        let polyline = polyline_chamfer(&a, &b, true, None);
+        assert!(pointwise > 0.01, "{pointwise}");
+        assert!(polyline < 1e-3, "{polyline}");
+    }
+
+    #[test]
+    fn polyline_chamfer_gradient_matches_finite_differences() {
+        let a: Vec<[f64; 2]> = (0..30).map(|i| [(i as f64 * 0.21).cos() * 1.3, (i as f64 * 0.21).sin()]).collect();
+        let b: Vec<[f64; 2]> = (0..25).map(|i| [(i as f64 * 0.25).sin() * 1.1 + 0.05, (i as f64 * 0.25).cos() * 0.9]).collect();
+        for closed in [true, false] {
+            let mut gradient = vec![[0.0; 2]; b.len()];
+            polyline_chamfer(&a, &b, closed, Some(&mut gradient));
+            for k in 0..b.len() {
+                for d in 0..2 {
+                    let h = 1e-7;
+                    let mut plus = b.clone();
+                    plus[k][d] += h;
+                    let mut minus = b.clone();
+                    minus[k][d] -= h;
+                    let numeric = (polyline_chamfer(&a, &plus, closed, None)
+                        - polyline_chamfer(&a, &minus, closed, None))
+                        / (2.0 * h);
+                    assert!((numeric - gradient[k][d]).abs() < 1e-6, "{closed} {k} {d}: {numeric} vs {}", gradient[k][d]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn resampler_gradient_matches_finite_differences() {
+        let path: Vec<[f64; 2]> = (0..37).map(|i| {
+            let t = i as f64 * 0.17;
+            [t.cos() * (1.0 + 0.3 * (3.0 * t).sin()), t.sin()]
+        }).collect();
+        let weights: Vec<[f64; 2]> = (0..20).map(|j| [(j as f64 * 0.7).sin(), (j as f64 * 0.3).cos()]).collect();
+        for closed in [true, false] {
+            let mut resampler = ArcResampler::default();
+            let mut out = vec![[0.0; 2]; 20];
+            let loss = |r: &mut ArcResampler, p: &[[f64; 2]], out: &mut [[f64; 2]]| {
+                assert!(r.forward(p, closed, out));
+                out.iter().zip(&weights).map(|(o, w)| o[0] * w[0] + o[1] * w[1]).sum::<f64>()
+            };
+            loss(&mut resampler, &path, &mut out);
+            let mut gradient = vec![[0.0; 2]; path.len()];
+            resampler.backward(&path, &weights, &mut gradient);
+            for k in 0..path.len() {
+                for d in 0..2 {
+                    let h = 1e-7;
+                    let mut plus = path.clone();
+                    plus[k][d] += h;
+                    let mut minus = path.clone();
+                    minus[k][d] -= h;
+                    let numeric = (loss(&mut resampler, &plus, &mut out) - loss(&mut resampler, &minus, &mut out)) / (2.0 * h);
+                    assert!((numeric - gradient[k][d]).abs() < 1e-5, "{closed} {k} {d}: {numeric} vs {}", gradient[k][d]);
+                }
+            }
         }
     }
 

@@ -63,7 +63,7 @@ impl Default for SynthesisOptions {
             stage1_steps: 200,
             keep: 30,
             stage2_iterations: 150,
-            stage2_steps: 1000,
+            stage2_steps: 2000,
             solutions: 5,
             max_joints: None,
             allow_mirror: true,
@@ -215,13 +215,13 @@ pub fn synthesize(
                 .iter()
                 .map(|p| [f64::from(p[0]), f64::from(p[1])])
                 .collect();
-            let curve = if curve.len() == target.query.len() {
+            let curve = if curve.len() == target.registration_query.len() {
                 curve
             } else {
-                resample(&curve, target.query.len(), true)
+                resample(&curve, target.registration_query.len(), true)
             };
             let registration = register(
-                &target.query,
+                &target.registration_query,
                 &curve,
                 RegistrationOptions {
                     closed: true,
@@ -234,6 +234,24 @@ pub fn synthesize(
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     ranked.truncate(options.rerank);
+    // Whole-point shifts leave up to half a point spacing of sliding between the two
+    // samplings, which biases the fitted rotation and scale; refine the sub-point offset.
+    let mut ranked: Vec<(f64, usize, linksmith_curve::Registration)> = ranked
+        .into_par_iter()
+        .map(|(residual, index, registration)| {
+            let curve: Vec<[f64; 2]> = atlas
+                .curve(index)
+                .iter()
+                .map(|p| [f64::from(p[0]), f64::from(p[1])])
+                .collect();
+            refine_offset(&target.registration_query, &curve, options.allow_mirror)
+                .filter(|refined| refined.residual < residual)
+                .map_or((residual, index, registration), |refined| {
+                    (refined.residual, index, refined)
+                })
+        })
+        .collect();
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     progress(Event::Advance(1));
     let retrieval_s = started.elapsed().as_secs_f64();
     check_cancel()?;
@@ -242,7 +260,9 @@ pub fn synthesize(
         .iter()
         .take(12)
         .map(|(residual, index, registration)| {
-            let inverse = registration.inverse();
+            let inverse = registration
+                .inverse()
+                .then(&target.registration_to_working);
             CandidateView {
                 atlas_index: *index,
                 residual: *residual,
@@ -271,7 +291,9 @@ pub fn synthesize(
                 angle: 0.0,
                 mirrored: false,
             };
-            let to_working = normalise.then(&registration.inverse());
+            let to_working = normalise
+                .then(&registration.inverse())
+                .then(&target.registration_to_working);
             let positions = to_working.apply_all(mechanism.positions());
             let mechanism = mechanism.with_positions(positions).ok()?;
             let mechanism = if options.seed == 0 {
@@ -309,6 +331,11 @@ pub fn synthesize(
         cancel,
     );
     check_cancel()?;
+    if std::env::var_os("LINKSMITH_DEBUG").is_some() {
+        for seed in &seeds {
+            eprintln!("stage1 {} value {} status {:?} history {:?}", seed.atlas_index, seed.state.value, seed.state.status, &seed.state.history[..seed.state.history.len().min(3)]);
+        }
+    }
     seeds.retain(|s| s.state.value.is_finite());
     let stage1_count = seeds.len();
     seeds.sort_by(|a, b| {
@@ -344,6 +371,11 @@ pub fn synthesize(
         .filter_map(|seed| finish(seed, target, options))
         .collect();
     let verified = solutions.len();
+    if std::env::var_os("LINKSMITH_DEBUG").is_some() {
+        for seed in &seeds {
+            eprintln!("seed {} value {} status {:?} history {:?}", seed.atlas_index, seed.state.value, seed.state.status, &seed.state.history[..seed.state.history.len().min(3)]);
+        }
+    }
     solutions.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.atlas_index.cmp(&b.1.atlas_index))
@@ -407,8 +439,13 @@ fn refine_all(
             || Scratch::new(target.points.len()),
             |scratch, mut seed| {
                 if !cancel.load(Ordering::Relaxed) {
-                    let problem =
-                        Problem::new(&seed.linkage, &target.points, target.closed, objective);
+                    let problem = Problem::new(
+                        &seed.linkage,
+                        &target.points,
+                        &target.dense,
+                        target.closed,
+                        objective,
+                    );
                     bfgs::run(&problem, &mut seed.state, iterations, &options.bfgs, scratch);
                 }
                 progress(Event::Advance(1));
@@ -416,6 +453,59 @@ fn refine_all(
             },
         )
         .collect()
+}
+
+/// The registration of `query` onto `curve` (closed, equidistant) resampled from a
+/// sub-point offset `sigma` in `[-0.5, 0.5]` spacings, with `sigma` found by golden-section
+/// search on the residual. The registration maps onto the *offset* curve, which lies on the
+/// same polyline, so it is a valid placement of the query on the original curve.
+fn refine_offset(
+    query: &[[f64; 2]],
+    curve: &[[f64; 2]],
+    allow_mirror: bool,
+) -> Option<linksmith_curve::Registration> {
+    let n = curve.len();
+    let at = |sigma: f64| -> Option<linksmith_curve::Registration> {
+        let shifted: Vec<[f64; 2]> = (0..n)
+            .map(|j| {
+                let position = (j as f64 + sigma).rem_euclid(n as f64);
+                let k = position.floor() as usize % n;
+                let w = position - position.floor();
+                let (a, b) = (curve[k], curve[(k + 1) % n]);
+                [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])]
+            })
+            .collect();
+        register(
+            query,
+            &shifted,
+            RegistrationOptions {
+                closed: true,
+                allow_mirror,
+            },
+        )
+        .ok()
+    };
+    let golden = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut lo, mut hi) = (-0.5, 0.5);
+    let mut c = hi - golden * (hi - lo);
+    let mut d = lo + golden * (hi - lo);
+    let (mut fc, mut fd) = (at(c)?.residual, at(d)?.residual);
+    for _ in 0..14 {
+        if fc < fd {
+            hi = d;
+            d = c;
+            fd = fc;
+            c = hi - golden * (hi - lo);
+            fc = at(c)?.residual;
+        } else {
+            lo = c;
+            c = d;
+            fc = fd;
+            d = lo + golden * (hi - lo);
+            fd = at(d)?.residual;
+        }
+    }
+    at(0.5 * (lo + hi))
 }
 
 /// The crank-angle range whose path best matches an open target: the best sub-arc of the

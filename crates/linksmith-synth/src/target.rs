@@ -3,6 +3,7 @@
 use linksmith_curve::{Similarity, centroid, detect_closed, resample, rms_radius, smooth};
 
 use crate::error::{Error, Result};
+use crate::objective::OD_OVERSAMPLING;
 
 /// Points of the normalised target used by the objective (the paper's 200).
 pub const TARGET_POINTS: usize = 200;
@@ -18,6 +19,9 @@ pub struct Target {
     pub closed: bool,
     /// `TARGET_POINTS` equidistant points, centred, unit RMS radius (the working frame).
     pub points: Vec<[f64; 2]>,
+    /// The same curve `OD_OVERSAMPLING` times as densely sampled (every
+    /// `OD_OVERSAMPLING`-th point is a point of `points`), for the ordered distance.
+    pub dense: Vec<[f64; 2]>,
     /// Maps the working frame back to the user's units.
     pub to_user: Similarity,
     /// RMS radius of the resampled target in the user's units.
@@ -27,6 +31,12 @@ pub struct Target {
     pub query: Vec<[f64; 2]>,
     /// The smoothed target in the working frame (what the query was made from).
     pub smoothed: Vec<[f64; 2]>,
+    /// The unsmoothed counterpart of `query` (the target itself when closed, its
+    /// there-and-back loop when open), normalised: candidates are registered on this, so
+    /// their starting placement is not biased by the smoothing.
+    pub registration_query: Vec<[f64; 2]>,
+    /// Maps `registration_query`'s frame to the working frame.
+    pub registration_to_working: Similarity,
 }
 
 impl Target {
@@ -41,7 +51,13 @@ impl Target {
     ) -> Result<Self> {
         linksmith_curve::io::validate(&raw, name).map_err(|e| Error::Target(e.to_string()))?;
         let closed = closed.unwrap_or_else(|| detect_closed(&raw).closed);
-        let resampled = resample(&raw, TARGET_POINTS, closed);
+        let dense_points = if closed {
+            OD_OVERSAMPLING * TARGET_POINTS
+        } else {
+            OD_OVERSAMPLING * (TARGET_POINTS - 1) + 1
+        };
+        let dense_raw = resample(&raw, dense_points, closed);
+        let resampled: Vec<[f64; 2]> = dense_raw.iter().step_by(OD_OVERSAMPLING).copied().collect();
         let center = centroid(&resampled);
         let scale = rms_radius(&resampled);
         if !(scale > 0.0 && scale.is_finite()) {
@@ -50,6 +66,10 @@ impl Target {
             )));
         }
         let points: Vec<[f64; 2]> = resampled
+            .iter()
+            .map(|p| [(p[0] - center[0]) / scale, (p[1] - center[1]) / scale])
+            .collect();
+        let dense: Vec<[f64; 2]> = dense_raw
             .iter()
             .map(|p| [(p[0] - center[0]) / scale, (p[1] - center[1]) / scale])
             .collect();
@@ -64,32 +84,46 @@ impl Target {
         } else {
             smooth(&points, harmonics, closed)
         };
-        let query = if closed {
-            smoothed.clone()
-        } else {
-            let mut loop_points = smoothed.clone();
-            loop_points.extend(smoothed.iter().rev().skip(1));
-            resample(&loop_points, TARGET_POINTS, true)
+        let there_and_back = |points: &[[f64; 2]]| {
+            if closed {
+                points.to_vec()
+            } else {
+                let mut loop_points = points.to_vec();
+                loop_points.extend(points.iter().rev().skip(1));
+                resample(&loop_points, TARGET_POINTS, true)
+            }
         };
-        let query = normalised(&query);
+        let (query, _) = normalised(&there_and_back(&smoothed));
+        let (registration_query, registration_to_working) = normalised(&there_and_back(&points));
         Ok(Self {
             name: name.to_string(),
             raw,
             closed,
             points,
+            dense,
             to_user,
             scale,
             query,
             smoothed,
+            registration_query,
+            registration_to_working,
         })
     }
 }
 
-fn normalised(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+/// Centred, unit-RMS copy of `points` and the transform back to their frame.
+fn normalised(points: &[[f64; 2]]) -> (Vec<[f64; 2]>, Similarity) {
     let c = centroid(points);
     let s = rms_radius(points).max(f64::MIN_POSITIVE);
-    points
+    let back = Similarity {
+        translation: c,
+        scale: s,
+        angle: 0.0,
+        mirrored: false,
+    };
+    let normalised = points
         .iter()
         .map(|p| [(p[0] - c[0]) / s, (p[1] - c[1]) / s])
-        .collect()
+        .collect();
+    (normalised, back)
 }

@@ -93,7 +93,10 @@ pub fn animation_angles(range: [f64; 2], frames: usize) -> CrankAngles {
 
 /// Simulates `mechanism` at `angles`. Returns the trajectories over the frames where it
 /// assembles (all of them, or those before the lock) and the lock, if any.
-pub fn simulate_frames(mechanism: &Mechanism, angles: &CrankAngles) -> (Trajectories, Option<Lock>) {
+pub fn simulate_frames(
+    mechanism: &Mechanism,
+    angles: &CrankAngles,
+) -> (Trajectories, Option<Lock>) {
     let linkage = Linkage::new(mechanism);
     let mut paths = Trajectories::default();
     let lock = simulate(&linkage, mechanism.positions(), angles, &mut paths).lock();
@@ -102,6 +105,28 @@ pub fn simulate_frames(mechanism: &Mechanism, angles: &CrankAngles) -> (Trajecto
         simulate(&linkage, mechanism.positions(), &kept, &mut paths);
     }
     (paths, lock)
+}
+
+/// The frames of an animation of `mechanism` over `range` (radians): `frames` angles from
+/// [`animation_angles`], simulated. When the mechanism locks part-way, the animation
+/// sweeps there and back over the part before the lock instead (still `frames` frames,
+/// so it rocks rather than jumps); the lock is returned. With fewer than two assembled
+/// angles the trajectories hold only those.
+pub fn animation_paths(
+    mechanism: &Mechanism,
+    range: [f64; 2],
+    frames: usize,
+) -> (Trajectories, Option<Lock>) {
+    let angles = animation_angles(range, frames);
+    let (paths, lock) = simulate_frames(mechanism, &angles);
+    match lock {
+        Some(found) if found.index >= 2 => {
+            let reachable = [range[0], angles.angles()[found.index - 1]];
+            let (paths, _) = simulate_frames(mechanism, &animation_angles(reachable, frames));
+            (paths, lock)
+        }
+        _ => (paths, lock),
+    }
 }
 
 /// An SVG that animates `mechanism` through the frames of `paths` (which must come from
@@ -197,7 +222,11 @@ impl<'a> Scene<'a> {
         world_height = world_height.max(0.45 * world_width);
         world_width = world_width.max(world_height / 1.5);
         let scale = (VIEW_WIDTH - 2.0 * MARGIN) / world_width;
-        let top = if options.title.is_some() { TITLE_BAND } else { 0.0 };
+        let top = if options.title.is_some() {
+            TITLE_BAND
+        } else {
+            0.0
+        };
         let bottom = if options.caption.is_some() {
             CAPTION_BAND
         } else {
@@ -280,14 +309,14 @@ impl<'a> Scene<'a> {
         };
 
         // Curves behind the linkage.
-        if let Some(target) = &self.target {
-            if target.len() >= 2 {
-                let _ = write!(
-                    out,
-                    r#"<path class="target" d="{}" fill="none" stroke="{TARGET_COLOUR}" stroke-width="4" stroke-dasharray="12 8" stroke-linecap="round"/>"#,
-                    path_data(&close_if_near(target))
-                );
-            }
+        if let Some(target) = &self.target
+            && target.len() >= 2
+        {
+            let _ = write!(
+                out,
+                r#"<path class="target" d="{}" fill="none" stroke="{TARGET_COLOUR}" stroke-width="4" stroke-dasharray="12 8" stroke-linecap="round"/>"#,
+                path_data(&close_if_near(target))
+            );
         }
         if options.all_paths {
             for joint in 0..mechanism.joint_count() {
@@ -637,14 +666,22 @@ mod tests {
         let first = frame_svg(&mechanism, &paths, 0, &options).unwrap();
         let xml = roxmltree::Document::parse(&first).unwrap();
         assert_eq!(count_class(&xml, "traced"), 0);
-        assert_eq!(xml.descendants().filter(|n| n.has_tag_name("animate")).count(), 0);
+        assert_eq!(
+            xml.descendants()
+                .filter(|n| n.has_tag_name("animate"))
+                .count(),
+            0
+        );
         let later = frame_svg(&mechanism, &paths, 99, &options).unwrap();
         let xml = roxmltree::Document::parse(&later).unwrap();
         let traced = xml
             .descendants()
             .find(|n| n.attribute("class") == Some("traced"))
             .unwrap();
-        assert_eq!(traced.attribute("d").unwrap().matches(' ').count(), 12 * 2 - 1);
+        assert_eq!(
+            traced.attribute("d").unwrap().matches(' ').count(),
+            12 * 2 - 1
+        );
     }
 
     #[test]
@@ -658,6 +695,22 @@ mod tests {
         let full = animation_angles([0.0, std::f64::consts::TAU], 10);
         assert_eq!(full.angles()[9], std::f64::consts::TAU);
         assert_eq!(animation_angles([0.0, 1.0], 3).len(), 3);
+    }
+
+    #[test]
+    fn locking_mechanisms_rock_before_the_lock() {
+        // A triple-rocker four-bar: the crank cannot turn fully.
+        let mechanism = Mechanism::from_json_str(
+            r#"{"positions": [[0,0],[3,0],[4,0],[3.5,2]], "ground": [true,false,true,false],
+                "edges": [[0,1],[1,3],[2,3]], "crank": [0,1], "target": 3}"#,
+            "t",
+        )
+        .unwrap();
+        let (paths, lock) = animation_paths(&mechanism, [0.0, std::f64::consts::TAU], 40);
+        let lock = lock.expect("this four-bar locks");
+        assert!(lock.index >= 2);
+        assert_eq!(paths.steps(), 40);
+        assert_eq!(paths.point(3, 0), paths.point(3, 39));
     }
 
     #[test]

@@ -168,7 +168,10 @@ pub fn synthesis_report() -> SynthesisReport {
             let rate = 0.11 - 0.018 * k as f64;
             let values = (0..60 - 8 * k)
                 .map(|i| {
-                    floor + (start - floor) * (-rate * i as f64).exp() * (1.0 + 0.05 * wobble(i, k as f64))
+                    floor
+                        + (start - floor)
+                            * (-rate * i as f64).exp()
+                            * (1.0 + 0.05 * wobble(i, k as f64))
                 })
                 .collect();
             (format!("finalist {}", k + 1), values)
@@ -255,7 +258,10 @@ pub fn shapes(points: usize) -> Vec<(String, Vec<[f64; 2]>)> {
         }),
         ("rounded square", |t| {
             let (c, s) = (t.cos(), t.sin());
-            [c.signum() * c.abs().powf(0.4), s.signum() * s.abs().powf(0.4)]
+            [
+                c.signum() * c.abs().powf(0.4),
+                s.signum() * s.abs().powf(0.4),
+            ]
         }),
         ("rounded triangle", |t| {
             let r = 1.0 + 0.18 * (3.0 * t).cos();
@@ -280,7 +286,9 @@ pub fn shapes(points: usize) -> Vec<(String, Vec<[f64; 2]>)> {
         .map(|(name, f)| {
             (
                 name.to_string(),
-                (0..points).map(|i| f(i as f64 / points as f64 * TAU)).collect(),
+                (0..points)
+                    .map(|i| f(i as f64 / points as f64 * TAU))
+                    .collect(),
             )
         })
         .collect()
@@ -341,7 +349,10 @@ pub fn eval_report() -> EvalReport {
         error_vs_joints: Some(error_vs_joints),
         settings: vec![
             ("suite".to_string(), "12 demo shapes".to_string()),
-            ("max joints".to_string(), "6, 8, 10, 12, 14, 16, 20".to_string()),
+            (
+                "max joints".to_string(),
+                "6, 8, 10, 12, 14, 16, 20".to_string(),
+            ),
             ("seed".to_string(), "7".to_string()),
         ],
     }

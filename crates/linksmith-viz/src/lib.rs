@@ -4,7 +4,8 @@
 //! * [`mechanism_svg`]: a linkage at one crank angle with its joints' paths (static SVG).
 //! * [`animated_svg`]: the linkage turning through its frames, the traced path drawn
 //!   progressively, an optional target overlaid (SMIL, no script); [`frame_svg`] is one
-//!   frame of it. [`animation_angles`] and [`simulate_frames`] prepare the frames.
+//!   frame of it. [`animation_paths`] (or [`animation_angles`] and [`simulate_frames`])
+//!   prepares the frames.
 //! * [`render_png`] rasterises any SVG (resvg); [`animated_gif`] encodes the animation.
 //!   Raster output has no text: resvg is built without fonts.
 //! * [`line_plot`] and [`curve_grid`]: plots as SVG strings.
@@ -36,7 +37,9 @@ mod raster;
 pub mod report;
 mod still;
 
-pub use animate::{AnimationOptions, animated_svg, animation_angles, frame_svg, simulate_frames};
+pub use animate::{
+    AnimationOptions, animated_svg, animation_angles, animation_paths, frame_svg, simulate_frames,
+};
 pub use error::{Error, Result};
 pub use plot::{CurveStyle, GridCell, GridOptions, LinePlotOptions, curve_grid, line_plot};
 pub use raster::{GifOptions, MAX_SIDE, animated_gif, render_png};

@@ -3,7 +3,9 @@
 
 use std::fmt::Write as _;
 
-use crate::animate::{close_if_near, CRANK_COLOUR, LINK_COLOUR, PATH_COLOUR, TARGET_COLOUR, TRACED_COLOUR};
+use crate::animate::{
+    CRANK_COLOUR, LINK_COLOUR, PATH_COLOUR, TARGET_COLOUR, TRACED_COLOUR, close_if_near,
+};
 use crate::fmt::{Num, escape};
 
 /// Series colours, in order.
@@ -49,9 +51,8 @@ impl Default for LinePlotOptions {
 pub fn line_plot(series: &[(String, Vec<(f64, f64)>)], options: &LinePlotOptions) -> String {
     let (width, height) = (options.width.max(120.0), options.height.max(100.0));
     let transform_y = |y: f64| if options.log_y { y.log10() } else { y };
-    let usable = |&(x, y): &(f64, f64)| {
-        x.is_finite() && y.is_finite() && (!options.log_y || y > 0.0)
-    };
+    let usable =
+        |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite() && (!options.log_y || y > 0.0);
     let mut x_range = (f64::INFINITY, f64::NEG_INFINITY);
     let mut y_range = (f64::INFINITY, f64::NEG_INFINITY);
     for (_, points) in series {
@@ -74,13 +75,22 @@ pub fn line_plot(series: &[(String, Vec<(f64, f64)>)], options: &LinePlotOptions
     };
 
     let top = if options.title.is_some() { 38.0 } else { 14.0 };
-    let left = if options.y_label.is_some() { 78.0 } else { 60.0 };
-    let bottom = if options.x_label.is_some() { 52.0 } else { 32.0 };
+    let left = if options.y_label.is_some() {
+        78.0
+    } else {
+        60.0
+    };
+    let bottom = if options.x_label.is_some() {
+        52.0
+    } else {
+        32.0
+    };
     let right = 18.0;
     let plot_w = width - left - right;
     let plot_h = height - top - bottom;
     let px = |x: f64| left + (x - x_range.0) / (x_range.1 - x_range.0) * plot_w;
-    let py = |y: f64| top + plot_h - (transform_y(y) - y_range.0) / (y_range.1 - y_range.0) * plot_h;
+    let py =
+        |y: f64| top + plot_h - (transform_y(y) - y_range.0) / (y_range.1 - y_range.0) * plot_h;
 
     let mut out = String::new();
     let _ = write!(
@@ -183,7 +193,9 @@ pub fn line_plot(series: &[(String, Vec<(f64, f64)>)], options: &LinePlotOptions
             r#"<g class="series" stroke="{colour}" fill="{colour}">"#
         );
         if points.len() >= 2 {
-            out.push_str(r#"<polyline fill="none" stroke-width="2" stroke-linejoin="round" points=""#);
+            out.push_str(
+                r#"<polyline fill="none" stroke-width="2" stroke-linejoin="round" points=""#,
+            );
             for (k, (x, y)) in points.iter().enumerate() {
                 let _ = write!(
                     out,
@@ -210,7 +222,11 @@ pub fn line_plot(series: &[(String, Vec<(f64, f64)>)], options: &LinePlotOptions
 
     // Legend, top right inside the plot.
     if !series.is_empty() {
-        let longest = series.iter().map(|(l, _)| l.chars().count()).max().unwrap_or(0);
+        let longest = series
+            .iter()
+            .map(|(l, _)| l.chars().count())
+            .max()
+            .unwrap_or(0);
         let box_w = 34.0 + 6.6 * longest as f64;
         let box_h = 8.0 + 17.0 * series.len() as f64;
         let (x0, y0) = (left + plot_w - box_w - 8.0, top + 8.0);
@@ -274,7 +290,7 @@ fn tick_label(value: f64, step: f64) -> String {
     if value.abs() < step * 1e-9 {
         return "0".to_string();
     }
-    if step >= 1e5 || step < 1e-4 {
+    if !(1e-4..1e5).contains(&step) {
         return format!("{value:.1e}");
     }
     let decimals = (-step.log10().floor()).max(0.0) as usize;
@@ -406,10 +422,10 @@ pub fn curve_grid(cells: &[GridCell], options: &GridOptions) -> String {
     let mut labels: Vec<&CurveStyle> = Vec::new();
     for cell in cells {
         for (_, style) in &cell.curves {
-            if let Some(label) = &style.label {
-                if !labels.iter().any(|s| s.label.as_deref() == Some(label)) {
-                    labels.push(style);
-                }
+            if let Some(label) = &style.label
+                && !labels.iter().any(|s| s.label.as_deref() == Some(label))
+            {
+                labels.push(style);
             }
         }
     }
@@ -499,7 +515,10 @@ pub fn curve_grid(cells: &[GridCell], options: &GridOptions) -> String {
         let mut min = [f64::INFINITY; 2];
         let mut max = [f64::NEG_INFINITY; 2];
         for (curve, _) in &cell.curves {
-            for p in curve.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+            for p in curve
+                .iter()
+                .filter(|p| p[0].is_finite() && p[1].is_finite())
+            {
                 for d in 0..2 {
                     min[d] = min[d].min(p[d]);
                     max[d] = max[d].max(p[d]);
@@ -579,9 +598,14 @@ mod tests {
         let series = vec![
             (
                 "candidate 1".to_string(),
-                (0..30).map(|i| (i as f64, 10f64.powf(-(i as f64) / 8.0))).collect(),
+                (0..30)
+                    .map(|i| (i as f64, 10f64.powf(-(i as f64) / 8.0)))
+                    .collect(),
             ),
-            ("candidate <2>".to_string(), vec![(0.0, 0.5), (5.0, 0.01), (6.0, 0.0)]),
+            (
+                "candidate <2>".to_string(),
+                vec![(0.0, 0.5), (5.0, 0.01), (6.0, 0.0)],
+            ),
             ("empty".to_string(), vec![]),
         ];
         for log_y in [false, true] {
@@ -634,7 +658,10 @@ mod tests {
                 subtitle: Some("CD 0.01".into()),
                 curves: vec![
                     (circle.clone(), CurveStyle::target()),
-                    (circle.iter().map(|p| [p[0] * 1.1, p[1]]).collect(), CurveStyle::traced()),
+                    (
+                        circle.iter().map(|p| [p[0] * 1.1, p[1]]).collect(),
+                        CurveStyle::traced(),
+                    ),
                 ],
             })
             .collect();

@@ -25,7 +25,7 @@ pub struct GifOptions {
     /// Delay between frames in hundredths of a second (browsers treat less than 2 as 10).
     /// Default 6.
     pub delay_centiseconds: u16,
-    /// Quantisation speed, 1 (best) to 30 (fastest). Default 10.
+    /// Palette quantisation sampling, 1 (best) to 30 (fastest). Default 10.
     pub speed: i32,
     /// What to draw (`width` and `duration` there are ignored).
     pub animation: AnimationOptions,
@@ -77,7 +77,11 @@ fn rasterise(svg: &str, width: u32) -> Result<tiny_skia::Pixmap> {
 /// The frame indices a GIF of `options.frames` frames samples out of `steps`.
 fn sample_frames(steps: usize, wanted: usize, cyclic: bool) -> Vec<usize> {
     let usable = if cyclic { steps - 1 } else { steps };
-    let count = if wanted == 0 { usable } else { wanted.min(usable) };
+    let count = if wanted == 0 {
+        usable
+    } else {
+        wanted.min(usable)
+    };
     if count <= 1 {
         return vec![0];
     }
@@ -95,7 +99,10 @@ fn sample_frames(steps: usize, wanted: usize, cyclic: bool) -> Vec<usize> {
 
 /// An animated GIF (looping forever) of the scene of [`crate::animated_svg`]: each frame
 /// is drawn as a static SVG ([`crate::frame_svg`]) and rasterised with resvg, then encoded
-/// with the `gif` crate (a palette per frame). Text is left out (see the module docs).
+/// with the `gif` crate. One palette serves every frame (quantised with NeuQuant from the
+/// frame with the whole path), and each frame after the first stores only the pixels that
+/// changed (the rest transparent, cropped to the changed rectangle), which keeps files
+/// small. Text is left out (see the module docs).
 pub fn animated_gif(
     mechanism: &Mechanism,
     paths: &Trajectories,
@@ -115,26 +122,101 @@ pub fn animated_gif(
             }),
         }
     };
+    // The palette: every colour the animation uses shows in the last frame (whole path,
+    // every link); index 255 is kept for "unchanged" (transparent).
+    let (reference, width, height) = render(scene.frames - 1)?;
+    let quantiser = color_quant::NeuQuant::new(options.speed.clamp(1, 30), 255, reference.data());
+    let mut palette = quantiser.color_map_rgb();
+    palette.resize(256 * 3, 0);
+    let mut cache: std::collections::HashMap<[u8; 4], u8> = std::collections::HashMap::new();
+    let mut index_of = |pixel: &[u8]| -> u8 {
+        let key = [pixel[0], pixel[1], pixel[2], 255];
+        *cache
+            .entry(key)
+            .or_insert_with(|| quantiser.index_of(&key) as u8)
+    };
+
+    let (w, h) = (usize::from(width), usize::from(height));
     let mut bytes = Vec::new();
-    let (first, width, height) = render(indices[0])?;
     {
-        let mut encoder = gif::Encoder::new(&mut bytes, width, height, &[])?;
+        let mut encoder = gif::Encoder::new(&mut bytes, width, height, &palette)?;
         encoder.set_repeat(gif::Repeat::Infinite)?;
-        let mut pixmap = Some(first);
+        let mut previous: Option<Vec<u8>> = None;
         for &frame in &indices {
-            let pixmap = match pixmap.take() {
-                Some(pixmap) => pixmap,
-                None => render(frame)?.0,
-            };
+            let pixmap = render(frame)?.0;
             // The scene has an opaque white background, so premultiplied RGBA is plain RGBA.
-            let mut rgba = pixmap.take();
-            let mut frame =
-                gif::Frame::from_rgba_speed(width, height, &mut rgba, options.speed.clamp(1, 30));
-            frame.delay = options.delay_centiseconds;
-            encoder.write_frame(&frame)?;
+            let current: Vec<u8> = pixmap.data().chunks_exact(4).map(&mut index_of).collect();
+            let mut out = gif::Frame {
+                delay: options.delay_centiseconds,
+                dispose: gif::DisposalMethod::Keep,
+                transparent: Some(TRANSPARENT),
+                ..gif::Frame::default()
+            };
+            match &previous {
+                None => {
+                    out.width = width;
+                    out.height = height;
+                    out.buffer = std::borrow::Cow::Borrowed(&current);
+                    encoder.write_frame(&out)?;
+                }
+                Some(previous) => {
+                    let (x0, y0, x1, y1) = changed_rectangle(previous, &current, w, h);
+                    let mut delta = Vec::with_capacity((x1 - x0) * (y1 - y0));
+                    for y in y0..y1 {
+                        for x in x0..x1 {
+                            let k = y * w + x;
+                            delta.push(if current[k] == previous[k] {
+                                TRANSPARENT
+                            } else {
+                                current[k]
+                            });
+                        }
+                    }
+                    // Bounded by the picture size, which fits u16.
+                    out.left = x0 as u16;
+                    out.top = y0 as u16;
+                    out.width = (x1 - x0) as u16;
+                    out.height = (y1 - y0) as u16;
+                    out.buffer = std::borrow::Cow::Owned(delta);
+                    encoder.write_frame(&out)?;
+                }
+            }
+            previous = Some(current);
         }
     }
     Ok(bytes)
+}
+
+/// The palette index that means "unchanged from the previous frame".
+const TRANSPARENT: u8 = 255;
+
+/// The smallest rectangle `[x0, x1) x [y0, y1)` holding every changed pixel; one pixel at
+/// the origin when nothing changed (a GIF frame cannot be empty).
+fn changed_rectangle(
+    previous: &[u8],
+    current: &[u8],
+    width: usize,
+    height: usize,
+) -> (usize, usize, usize, usize) {
+    let (mut x0, mut y0, mut x1, mut y1) = (width, height, 0, 0);
+    for y in 0..height {
+        let row = y * width..(y + 1) * width;
+        let (a, b) = (&previous[row.clone()], &current[row]);
+        if a == b {
+            continue;
+        }
+        let first = a.iter().zip(b).position(|(p, q)| p != q).unwrap_or(0);
+        let last = width - a.iter().zip(b).rev().position(|(p, q)| p != q).unwrap_or(0);
+        x0 = x0.min(first);
+        x1 = x1.max(last);
+        y0 = y0.min(y);
+        y1 = y + 1;
+    }
+    if x1 <= x0 || y1 <= y0 {
+        (0, 0, 1, 1)
+    } else {
+        (x0, y0, x1, y1)
+    }
 }
 
 #[cfg(test)]
@@ -142,6 +224,16 @@ mod tests {
     use super::*;
     use crate::animate::{animation_angles, frame_svg, simulate_frames};
     use crate::test_support::fourbar;
+
+    #[test]
+    fn changed_rectangles() {
+        let a = vec![0u8; 12];
+        let mut b = a.clone();
+        assert_eq!(changed_rectangle(&a, &b, 4, 3), (0, 0, 1, 1));
+        b[5] = 1;
+        b[10] = 1;
+        assert_eq!(changed_rectangle(&a, &b, 4, 3), (1, 1, 3, 3));
+    }
 
     #[test]
     fn sampling() {
@@ -173,10 +265,61 @@ mod tests {
         let mut frames = 0;
         while let Some(frame) = decoder.read_next_frame().unwrap() {
             assert_eq!(frame.delay, 6);
-            assert_eq!((frame.width, frame.height), (160, height));
+            if frames == 0 {
+                assert_eq!((frame.width, frame.height), (160, height));
+            }
+            assert!(frame.left + frame.width <= 160 && frame.top + frame.height <= height);
             frames += 1;
         }
         assert_eq!(frames, 24);
+    }
+
+    #[test]
+    fn gif_frames_composite_to_the_rendered_picture() {
+        let mechanism = fourbar();
+        let angles = animation_angles(mechanism.crank_angle_range(), 13);
+        let (paths, _) = simulate_frames(&mechanism, &angles);
+        let options = GifOptions {
+            width: 200,
+            frames: 0,
+            ..Default::default()
+        };
+        let bytes = animated_gif(&mechanism, &paths, &options).unwrap();
+        let mut decoder = gif::DecodeOptions::new();
+        decoder.set_color_output(gif::ColorOutput::RGBA);
+        let mut decoder = decoder.read_info(bytes.as_slice()).unwrap();
+        let (w, h) = (usize::from(decoder.width()), usize::from(decoder.height()));
+        let mut canvas = vec![0u8; w * h * 4];
+        let mut frames = 0;
+        while let Some(frame) = decoder.read_next_frame().unwrap() {
+            let (left, top) = (usize::from(frame.left), usize::from(frame.top));
+            for y in 0..usize::from(frame.height) {
+                for x in 0..usize::from(frame.width) {
+                    let source = (y * usize::from(frame.width) + x) * 4;
+                    if frame.buffer[source + 3] > 0 {
+                        let target = ((top + y) * w + left + x) * 4;
+                        canvas[target..target + 4]
+                            .copy_from_slice(&frame.buffer[source..source + 4]);
+                    }
+                }
+            }
+            frames += 1;
+        }
+        // 13 angles over a full turn: the repeated last one is left out.
+        assert_eq!(frames, 12);
+        let scene_options = AnimationOptions::default();
+        let expected = rasterise(
+            &frame_svg(&mechanism, &paths, 11, &scene_options).unwrap(),
+            200,
+        )
+        .unwrap();
+        let difference: u64 = canvas
+            .iter()
+            .zip(expected.data())
+            .map(|(a, b)| u64::from(a.abs_diff(*b)))
+            .sum();
+        let mean = difference as f64 / canvas.len() as f64;
+        assert!(mean < 3.0, "mean difference {mean}");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 
 use linksmith_mech::Mechanism;
 
-use crate::animate::{AnimationOptions, animated_svg, animation_angles, simulate_frames};
+use crate::animate::{AnimationOptions, animated_svg, animation_paths};
 use crate::fmt::{escape, significant};
 use crate::plot::{CurveStyle, GridCell, GridOptions, LinePlotOptions, curve_grid, line_plot};
 
@@ -62,7 +62,7 @@ pub struct SolutionView {
     /// The refined mechanism (joint count, links and the traced joint come from it).
     pub mechanism: Mechanism,
     /// Crank angles `[start, end]` in radians swept by the animation (see
-    /// [`animation_angles`]).
+    /// [`crate::animation_paths`]).
     pub angles: [f64; 2],
     /// Chamfer distance to the target.
     pub chamfer_distance: f64,
@@ -233,6 +233,8 @@ fn seconds(value: f64) -> String {
         format!("{value:.0} s")
     } else if value >= 1.0 {
         format!("{value:.2} s")
+    } else if value >= 0.01 {
+        format!("{:.0} ms", value * 1000.0)
     } else {
         format!("{:.1} ms", value * 1000.0)
     }
@@ -438,8 +440,7 @@ pub fn render_synthesis_report(report: &SynthesisReport) -> String {
 
 fn solution_card(solution: &SolutionView, index: usize, frames: usize) -> String {
     let mechanism = &solution.mechanism;
-    let angles = animation_angles(solution.angles, frames.max(2));
-    let (paths, lock) = simulate_frames(mechanism, &angles);
+    let (paths, lock) = animation_paths(mechanism, solution.angles, frames.max(2));
     let options = AnimationOptions {
         width: 480.0,
         target: (!solution.target_overlay.is_empty()).then(|| solution.target_overlay.clone()),
@@ -483,7 +484,7 @@ fn solution_card(solution: &SolutionView, index: usize, frames: usize) -> String
     if let Some(lock) = lock {
         let _ = write!(
             card,
-            "<p class=\"note\">Locks at {:.1}° (joint {} cannot be placed); shown up to there.</p>",
+            "<p class=\"note\">Locks at {:.1}° (joint {} cannot be placed); shown rocking up to there.</p>",
             lock.angle.to_degrees(),
             lock.joint
         );
@@ -564,20 +565,25 @@ pub fn render_eval_report(report: &EvalReport) -> String {
     let cells: Vec<GridCell> = report
         .grid
         .iter()
-        .map(|cell| GridCell {
-            title: cell.name.clone(),
-            subtitle: report.rows.iter().find(|r| r.curve == cell.name).map(|r| {
-                format!(
-                    "CD {} · OD {} · {} joints",
-                    three_digits(r.chamfer_distance),
-                    three_digits(r.ordered_distance),
-                    r.joints
-                )
-            }),
-            curves: vec![
-                (cell.target.clone(), CurveStyle::target()),
-                (cell.best_traced.clone(), CurveStyle::traced()),
-            ],
+        .map(|cell| {
+            let row = report.rows.iter().find(|r| r.curve == cell.name);
+            GridCell {
+                title: match row {
+                    Some(row) => format!("{} · {} joints", cell.name, row.joints),
+                    None => cell.name.clone(),
+                },
+                subtitle: row.map(|r| {
+                    format!(
+                        "CD {} · OD {}",
+                        three_digits(r.chamfer_distance),
+                        three_digits(r.ordered_distance),
+                    )
+                }),
+                curves: vec![
+                    (cell.target.clone(), CurveStyle::target()),
+                    (cell.best_traced.clone(), CurveStyle::traced()),
+                ],
+            }
         })
         .collect();
     let body = if cells.is_empty() {
@@ -681,7 +687,14 @@ mod tests {
         let xml = parse(&html);
         assert_eq!(
             section_ids(&xml),
-            ["target", "candidates", "objective", "solutions", "settings", "timings"]
+            [
+                "target",
+                "candidates",
+                "objective",
+                "solutions",
+                "settings",
+                "timings"
+            ]
         );
         let cells = xml
             .descendants()
@@ -694,7 +707,10 @@ mod tests {
             .count();
         assert_eq!(animations, report.solutions.len());
         // Ids stay unique across the inline SVGs.
-        let mut ids: Vec<&str> = xml.descendants().filter_map(|n| n.attribute("id")).collect();
+        let mut ids: Vec<&str> = xml
+            .descendants()
+            .filter_map(|n| n.attribute("id"))
+            .collect();
         let all = ids.len();
         ids.sort_unstable();
         ids.dedup();

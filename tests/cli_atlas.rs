@@ -1,0 +1,252 @@
+//! `linksmith atlas` end to end: generate, info, sample, import-links, and bad inputs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn linksmith(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_linksmith"))
+        .args(args)
+        .output()
+        .expect("the linksmith binary runs")
+}
+
+fn ok(output: &Output) -> String {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8(output.stdout.clone()).unwrap()
+}
+
+fn generate(dir: &Path, count: &str) {
+    let text = ok(&linksmith(&[
+        "atlas",
+        "generate",
+        "--count",
+        count,
+        "--out",
+        dir.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--joints",
+        "4..12",
+        "--json",
+    ]));
+    let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(
+        value["summary"]["count"].as_u64().unwrap().to_string(),
+        count
+    );
+}
+
+#[test]
+fn generate_info_sample() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = temp.path().join("atlas");
+    generate(&dir, "300");
+
+    let info: serde_json::Value = serde_json::from_str(&ok(&linksmith(&[
+        "atlas",
+        "info",
+        dir.to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(info["count"], 300);
+    assert_eq!(info["format_version"], 1);
+    assert_eq!(info["checksums_verified"], true);
+    let counts = info["statistics"]["counts_by_joints"].as_object().unwrap();
+    assert!(
+        counts
+            .keys()
+            .all(|k| (4..=12).contains(&k.parse::<usize>().unwrap()))
+    );
+    assert_eq!(info["source"]["options"]["seed"], 3);
+
+    let text = ok(&linksmith(&["atlas", "info", dir.to_str().unwrap()]));
+    assert!(
+        text.contains("300 mechanisms") && text.contains("acceptance"),
+        "{text}"
+    );
+
+    let svg = temp.path().join("grid.svg");
+    let text = ok(&linksmith(&[
+        "atlas",
+        "sample",
+        dir.to_str().unwrap(),
+        "--n",
+        "6",
+        "--svg",
+        svg.to_str().unwrap(),
+        "--json",
+    ]));
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 6);
+    for line in lines {
+        // Each line is a valid mechanism in the minimal JSON form.
+        linksmith_mech_check(line);
+    }
+    let picture = std::fs::read_to_string(&svg).unwrap();
+    assert!(picture.starts_with("<svg") && picture.matches("<path").count() == 6);
+}
+
+/// Parses one mechanism JSON line through the binary's own validation (`simulate`).
+fn linksmith_mech_check(line: &str) {
+    let value: serde_json::Value = serde_json::from_str(line).unwrap();
+    for key in ["positions", "ground", "edges", "crank", "target"] {
+        assert!(value.get(key).is_some(), "{key} missing in {line}");
+    }
+    let file = tempfile::NamedTempFile::new().unwrap();
+    std::fs::write(file.path(), line).unwrap();
+    let out = ok(&linksmith(&[
+        "simulate",
+        file.path().to_str().unwrap(),
+        "--steps",
+        "2000",
+        "--json",
+    ]));
+    let sim: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(sim["locked"], false, "{line}");
+}
+
+#[test]
+fn nonexistent_atlas_is_a_clear_error() {
+    let output = linksmith(&["atlas", "info", "/nonexistent/atlas-dir"]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("/nonexistent/atlas-dir"), "{stderr}");
+}
+
+#[test]
+fn corrupted_shard_is_a_clear_error() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = temp.path().join("atlas");
+    generate(&dir, "200");
+    let curves = dir.join("shards").join("00000").join("curves.npy");
+    let mut bytes = std::fs::read(&curves).unwrap();
+    bytes[1000] ^= 0xff;
+    std::fs::write(&curves, &bytes).unwrap();
+    let output = linksmith(&["atlas", "info", dir.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("curves.npy") && stderr.contains("corrupt"),
+        "{stderr}"
+    );
+
+    // Truncation is caught even without checksum verification.
+    std::fs::write(&curves, &bytes[..bytes.len() - 10]).unwrap();
+    let output = linksmith(&["atlas", "sample", dir.to_str().unwrap(), "--n", "2"]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("truncated"), "{stderr}");
+}
+
+#[test]
+fn bad_flags_are_usage_errors() {
+    let output = linksmith(&["atlas", "generate", "--count", "10", "--joints", "2..30"]);
+    assert_eq!(output.status.code(), Some(2));
+}
+
+fn reference() -> Option<PathBuf> {
+    let path = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/benchmarks/links-reference-32.npz"
+    ));
+    if path.exists() {
+        return Some(path);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("{} is missing", path.display());
+    }
+    eprintln!("skipping: {} is missing", path.display());
+    None
+}
+
+#[test]
+fn import_links_directory() {
+    let Some(npz) = reference() else { return };
+    // Re-pack the reference .npz as the LINKS .npy files.
+    let arrays = linksmith_mech::links::LinksArrays::read_npz(&npz).unwrap();
+    let temp = tempfile::tempdir().unwrap();
+    let source = temp.path().join("links");
+    std::fs::create_dir(&source).unwrap();
+    let shape3 = |a: &[usize]| a.to_vec();
+    write_npy(
+        &source.join("connectivity.npy"),
+        "|u1",
+        &shape3(arrays.adjacency.shape()),
+        arrays.adjacency.iter().copied().collect(),
+    );
+    write_npy(
+        &source.join("x0.npy"),
+        "<f8",
+        &shape3(arrays.positions.shape()),
+        arrays
+            .positions
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect(),
+    );
+    let mut types_shape = arrays.node_types.shape().to_vec();
+    types_shape.push(1);
+    write_npy(
+        &source.join("node_types.npy"),
+        "|u1",
+        &types_shape,
+        arrays.node_types.iter().copied().collect(),
+    );
+    let out = temp.path().join("imported");
+    let text = ok(&linksmith(&[
+        "atlas",
+        "import-links",
+        source.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]));
+    let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(value["summary"]["source_rows"], 32);
+    let imported = value["summary"]["imported"].as_u64().unwrap();
+    assert!(imported >= 24, "{text}");
+    let info: serde_json::Value = serde_json::from_str(&ok(&linksmith(&[
+        "atlas",
+        "info",
+        out.to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(info["count"].as_u64().unwrap(), imported);
+
+    // A source without the arrays fails cleanly.
+    let empty = temp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let output = linksmith(&[
+        "atlas",
+        "import-links",
+        empty.to_str().unwrap(),
+        "--out",
+        temp.path().join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("connectivity.npy"));
+}
+
+/// Writes a C-order `.npy` (version 1.0) file.
+fn write_npy(path: &Path, descr: &str, shape: &[usize], data: Vec<u8>) {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let mut header = format!(
+        "{{'descr': '{descr}', 'fortran_order': False, 'shape': ({},), }}",
+        dims.join(", ")
+    );
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    bytes.extend_from_slice(&data);
+    std::fs::write(path, bytes).unwrap();
+}
