@@ -32,27 +32,8 @@ pub struct Args {
     /// Mechanisms in the default atlas when it has to be built.
     #[arg(long, default_value_t = 1_000_000)]
     atlas_size: usize,
-    /// Only mechanisms with at most this many joints.
-    #[arg(long)]
-    max_joints: Option<usize>,
-    /// Candidates taken from retrieval.
-    #[arg(long, default_value_t = 1500)]
-    retrieve: usize,
-    /// Candidates kept after re-ranking.
-    #[arg(long, default_value_t = 300)]
-    rerank: usize,
-    /// BFGS iterations in stage 1.
-    #[arg(long, default_value_t = 10)]
-    stage1_iterations: usize,
-    /// Candidates kept for stage 2.
-    #[arg(long, default_value_t = 30)]
-    keep: usize,
-    /// BFGS iterations in stage 2.
-    #[arg(long, default_value_t = 150)]
-    stage2_iterations: usize,
-    /// Crank samples in stage 2.
-    #[arg(long, default_value_t = 2000)]
-    stage2_steps: usize,
+    #[command(flatten)]
+    knobs: crate::cmd::synth::Knobs,
     /// JSON lines: one per curve, then a summary.
     #[arg(long)]
     json: bool,
@@ -91,18 +72,9 @@ struct Curve {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
     let (suite_name, curves, normalised, exclude_test) = load_suite(&args, &atlas)?;
-    let mut options = linksmith_synth::SynthesisOptions {
-        retrieve: args.retrieve,
-        rerank: args.rerank,
-        stage1_iterations: args.stage1_iterations,
-        keep: args.keep,
-        stage2_iterations: args.stage2_iterations,
-        stage2_steps: args.stage2_steps,
-        solutions: 1,
-        max_joints: args.max_joints,
-        exclude_test_split: exclude_test,
-        ..Default::default()
-    };
+    let mut options = args.knobs.options();
+    options.solutions = 1;
+    options.exclude_test_split = exclude_test;
     let (mut cds, mut ods, mut seconds) = (Vec::new(), Vec::new(), Vec::new());
     let mut failed = 0;
     if !args.json {
@@ -117,7 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             linksmith_synth::Target::new(&curve.name, curve.points.clone(), curve.closed, 7)?;
         let mut best: Option<linksmith_synth::Solution> = None;
         for run in 0..args.runs.max(1) {
-            options.seed = run as u64;
+            options.seed = args.knobs.seed + run as u64;
             match run_synthesis(&target, &atlas, &options) {
                 Ok(result) => {
                     let solution = result.solutions.into_iter().next();

@@ -37,42 +37,87 @@ pub struct Args {
     /// Treat the target as a closed loop.
     #[arg(long)]
     pub closed: bool,
-    /// Only mechanisms with at most this many joints.
+    /// Distinct solutions to return [default: 5].
     #[arg(long)]
-    pub max_joints: Option<usize>,
-    /// Distinct solutions to return.
-    #[arg(long, default_value_t = 5)]
-    pub solutions: usize,
-    /// Candidates taken from retrieval.
-    #[arg(long, default_value_t = 1500)]
-    pub retrieve: usize,
-    /// Candidates kept after re-ranking (all get stage-1 refinement).
-    #[arg(long, default_value_t = 300)]
-    pub rerank: usize,
-    /// BFGS iterations in stage 1.
-    #[arg(long, default_value_t = 10)]
-    pub stage1_iterations: usize,
-    /// Crank samples in stage 1.
-    #[arg(long, default_value_t = 200)]
-    pub stage1_steps: usize,
-    /// Candidates kept for stage 2.
-    #[arg(long, default_value_t = 30)]
-    pub keep: usize,
-    /// BFGS iterations in stage 2.
-    #[arg(long, default_value_t = 150)]
-    pub stage2_iterations: usize,
-    /// Crank samples in stage 2 (the final check always uses 2000).
-    #[arg(long, default_value_t = 2000)]
-    pub stage2_steps: usize,
-    /// Do not use mirror images of atlas mechanisms.
-    #[arg(long)]
-    pub no_mirror: bool,
-    /// Weight of the ordered distance in the objective (the paper's 0.25).
-    #[arg(long, default_value_t = 0.25)]
-    pub od_weight: f64,
+    pub solutions: Option<usize>,
     /// Harmonics kept when smoothing the retrieval query (0: no smoothing).
     #[arg(long, default_value_t = 7)]
     pub harmonics: usize,
+    #[command(flatten)]
+    pub knobs: Knobs,
+}
+
+/// The pipeline's knobs, shared by `synth` and `eval`; unset ones keep the library defaults
+/// (`SynthesisOptions::default()`, or `::reference()` with `--preset reference`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct Knobs {
+    /// `default` (deeper refinement, the benchmark-winning settings) or `reference` (the
+    /// LInK reference's schedule: keep 30, 150 iterations, OD weight 0.25, plain Chamfer).
+    #[arg(long, default_value = "default", value_parser = ["default", "reference"])]
+    pub preset: String,
+    /// Only mechanisms with at most this many joints.
+    #[arg(long)]
+    pub max_joints: Option<usize>,
+    /// Candidates taken from retrieval [default: 1500].
+    #[arg(long)]
+    pub retrieve: Option<usize>,
+    /// Candidates kept after re-ranking; all get stage-1 refinement [default: 300].
+    #[arg(long)]
+    pub rerank: Option<usize>,
+    /// BFGS iterations in stage 1 [default: 10].
+    #[arg(long)]
+    pub stage1_iterations: Option<usize>,
+    /// Crank samples in stage 1 [default: 200].
+    #[arg(long)]
+    pub stage1_steps: Option<usize>,
+    /// Candidates kept for stage 2 [default: 60; reference 30].
+    #[arg(long)]
+    pub keep: Option<usize>,
+    /// BFGS iterations in stage 2 [default: 500; reference 150].
+    #[arg(long)]
+    pub stage2_iterations: Option<usize>,
+    /// Crank samples in stage 2; the final check always uses 2000 [default: 2000].
+    #[arg(long)]
+    pub stage2_steps: Option<usize>,
+    /// Weight of the ordered distance in the objective [default: 5; reference 0.25].
+    #[arg(long)]
+    pub od_weight: Option<f64>,
+    /// Chamfer smoothing of the objective, working frame [default: 0.003; reference 0].
+    #[arg(long)]
+    pub chamfer_smoothing: Option<f64>,
+    /// Do not use mirror images of atlas mechanisms.
+    #[arg(long)]
+    pub no_mirror: bool,
+    /// 0: start from the retrieved mechanisms as they are; other values jitter the starts
+    /// (deterministically), to explore other local optima.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl Knobs {
+    /// The options these flags describe.
+    pub fn options(&self) -> SynthesisOptions {
+        let base = if self.preset == "reference" {
+            SynthesisOptions::reference()
+        } else {
+            SynthesisOptions::default()
+        };
+        SynthesisOptions {
+            retrieve: self.retrieve.unwrap_or(base.retrieve),
+            rerank: self.rerank.unwrap_or(base.rerank),
+            stage1_iterations: self.stage1_iterations.unwrap_or(base.stage1_iterations),
+            stage1_steps: self.stage1_steps.unwrap_or(base.stage1_steps),
+            keep: self.keep.unwrap_or(base.keep),
+            stage2_iterations: self.stage2_iterations.unwrap_or(base.stage2_iterations),
+            stage2_steps: self.stage2_steps.unwrap_or(base.stage2_steps),
+            max_joints: self.max_joints,
+            allow_mirror: !self.no_mirror,
+            od_weight: self.od_weight.unwrap_or(base.od_weight),
+            chamfer_smoothing: self.chamfer_smoothing.unwrap_or(base.chamfer_smoothing),
+            seed: self.seed,
+            ..base
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -115,20 +160,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None
     };
     let target = Target::new(&name, raw.points, closed, args.harmonics)?;
-    let options = SynthesisOptions {
-        retrieve: args.retrieve,
-        rerank: args.rerank,
-        stage1_iterations: args.stage1_iterations,
-        stage1_steps: args.stage1_steps,
-        keep: args.keep,
-        stage2_iterations: args.stage2_iterations,
-        stage2_steps: args.stage2_steps,
-        solutions: args.solutions,
-        max_joints: args.max_joints,
-        allow_mirror: !args.no_mirror,
-        od_weight: args.od_weight,
-        ..Default::default()
-    };
+    let mut options = args.knobs.options();
+    if let Some(solutions) = args.solutions {
+        options.solutions = solutions;
+    }
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
     let result = run_synthesis(&target, &atlas, &options)?;
 

@@ -33,7 +33,7 @@ use crate::manifest::{
 /// Name of the generation state file of an unfinished atlas.
 pub const STATE_FILE: &str = "generation.json";
 /// Consecutive chunks that store nothing new before the generator gives up.
-const BARREN_CHUNKS: usize = 32;
+const BARREN_CHUNKS: usize = 16;
 /// Directory of the shards inside an atlas.
 pub const SHARDS_DIR: &str = "shards";
 

@@ -35,6 +35,10 @@ pub struct ObjectiveOptions {
     pub steps: usize,
     /// Weight of the ordered distance (the paper's 0.25).
     pub od_weight: f64,
+    /// Chamfer distances `d` enter as `sqrt(d^2 + e^2) - e` with this `e` (working frame,
+    /// where the target has unit RMS radius): smooth at zero, so BFGS keeps converging fast
+    /// when the path nearly lies on the target. 0 gives the plain Chamfer distance.
+    pub chamfer_smoothing: f64,
 }
 
 impl Default for ObjectiveOptions {
@@ -42,6 +46,7 @@ impl Default for ObjectiveOptions {
         Self {
             steps: 2000,
             od_weight: 0.25,
+            chamfer_smoothing: 0.0,
         }
     }
 }
@@ -54,6 +59,7 @@ pub struct Problem<'a> {
     closed: bool,
     steps: usize,
     od_weight: f64,
+    chamfer_smoothing: f64,
     fixed_angles: Option<CrankAngles>,
 }
 
@@ -127,6 +133,7 @@ impl<'a> Problem<'a> {
             closed,
             steps,
             od_weight: options.od_weight,
+            chamfer_smoothing: options.chamfer_smoothing,
             fixed_angles,
         }
     }
@@ -213,6 +220,7 @@ impl<'a> Problem<'a> {
             self.target,
             &scratch.sparse_path,
             self.closed,
+            self.chamfer_smoothing,
             want_gradient.then_some(&mut scratch.sparse_gradient[..]),
         );
         scratch.od_gradient.clear();
@@ -461,13 +469,27 @@ fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
 
 /// Symmetric point-to-polyline Chamfer distance: the mean over `a`'s points of the distance
 /// to `b`'s polyline plus the mean over `b`'s points of the distance to `a`'s polyline
-/// (both closed loops when `closed`). Adds the gradient with respect to `b` to `gradient_b`.
+/// (both closed loops when `closed`). Each distance `d` counts as
+/// `sqrt(d^2 + smoothing^2) - smoothing`. Adds the gradient with respect to `b` to
+/// `gradient_b`.
 pub fn polyline_chamfer(
     a: &[[f64; 2]],
     b: &[[f64; 2]],
     closed: bool,
+    smoothing: f64,
     mut gradient_b: Option<&mut [[f64; 2]]>,
 ) -> f64 {
+    let e2 = smoothing * smoothing;
+    // Value and d(value)/d(d)/d of one distance, from its square.
+    let term = |d2: f64| -> (f64, f64) {
+        if smoothing > 0.0 {
+            let r = (d2 + e2).sqrt();
+            (r - smoothing, 1.0 / r)
+        } else {
+            let d = d2.sqrt();
+            (d, if d > 0.0 { 1.0 / d } else { 0.0 })
+        }
+    };
     let segments = |n: usize| if closed { n } else { n.saturating_sub(1) };
     let nearest = |p: [f64; 2], curve: &[[f64; 2]]| -> (usize, f64, f64) {
         let n = curve.len();
@@ -484,17 +506,17 @@ pub fn polyline_chamfer(
     let mut sum_a = 0.0;
     for &p in a {
         let (k, tau, d2) = nearest(p, b);
-        let d = d2.sqrt();
-        sum_a += d;
+        let (value, slope) = term(d2);
+        sum_a += value;
         if let Some(gradient) = gradient_b.as_deref_mut()
-            && d > 0.0
+            && slope > 0.0
         {
             let (i, j) = (k, (k + 1) % b.len());
             let x = [
                 b[i][0] + tau * (b[j][0] - b[i][0]),
                 b[i][1] + tau * (b[j][1] - b[i][1]),
             ];
-            let u = [(x[0] - p[0]) / d / na, (x[1] - p[1]) / d / na];
+            let u = [(x[0] - p[0]) * slope / na, (x[1] - p[1]) * slope / na];
             gradient[i][0] += (1.0 - tau) * u[0];
             gradient[i][1] += (1.0 - tau) * u[1];
             gradient[j][0] += tau * u[0];
@@ -504,18 +526,18 @@ pub fn polyline_chamfer(
     let mut sum_b = 0.0;
     for (index, &p) in b.iter().enumerate() {
         let (k, tau, d2) = nearest(p, a);
-        let d = d2.sqrt();
-        sum_b += d;
+        let (value, slope) = term(d2);
+        sum_b += value;
         if let Some(gradient) = gradient_b.as_deref_mut()
-            && d > 0.0
+            && slope > 0.0
         {
             let (i, j) = (k, (k + 1) % a.len());
             let x = [
                 a[i][0] + tau * (a[j][0] - a[i][0]),
                 a[i][1] + tau * (a[j][1] - a[i][1]),
             ];
-            gradient[index][0] += (p[0] - x[0]) / d / nb;
-            gradient[index][1] += (p[1] - x[1]) / d / nb;
+            gradient[index][0] += (p[0] - x[0]) * slope / nb;
+            gradient[index][1] += (p[1] - x[1]) * slope / nb;
         }
     }
     sum_a / na + sum_b / nb
@@ -653,6 +675,7 @@ mod tests {
             ObjectiveOptions {
                 steps: 160,
                 od_weight: 0.25,
+                chamfer_smoothing: 0.01,
             },
         );
         let mut x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
@@ -712,7 +735,7 @@ mod tests {
         let (a, b) = (circle(200, 0.0), circle(200, 0.5));
         let mut nearest = Vec::new();
         let pointwise = chamfer_with_gradient(&a, &b, None, &mut nearest);
-        let polyline = polyline_chamfer(&a, &b, true, None);
+        let polyline = polyline_chamfer(&a, &b, true, 0.0, None);
         assert!(pointwise > 0.01, "{pointwise}");
         assert!(polyline < 1e-3, "{polyline}");
     }
@@ -721,9 +744,9 @@ mod tests {
     fn polyline_chamfer_gradient_matches_finite_differences() {
         let a: Vec<[f64; 2]> = (0..30).map(|i| [(i as f64 * 0.21).cos() * 1.3, (i as f64 * 0.21).sin()]).collect();
         let b: Vec<[f64; 2]> = (0..25).map(|i| [(i as f64 * 0.25).sin() * 1.1 + 0.05, (i as f64 * 0.25).cos() * 0.9]).collect();
-        for closed in [true, false] {
+        for (closed, smoothing) in [(true, 0.0), (false, 0.0), (true, 0.05)] {
             let mut gradient = vec![[0.0; 2]; b.len()];
-            polyline_chamfer(&a, &b, closed, Some(&mut gradient));
+            polyline_chamfer(&a, &b, closed, smoothing, Some(&mut gradient));
             for k in 0..b.len() {
                 for d in 0..2 {
                     let h = 1e-7;
@@ -731,8 +754,8 @@ mod tests {
                     plus[k][d] += h;
                     let mut minus = b.clone();
                     minus[k][d] -= h;
-                    let numeric = (polyline_chamfer(&a, &plus, closed, None)
-                        - polyline_chamfer(&a, &minus, closed, None))
+                    let numeric = (polyline_chamfer(&a, &plus, closed, smoothing, None)
+                        - polyline_chamfer(&a, &minus, closed, smoothing, None))
                         / (2.0 * h);
                     assert!((numeric - gradient[k][d]).abs() < 1e-6, "{closed} {k} {d}: {numeric} vs {}", gradient[k][d]);
                 }

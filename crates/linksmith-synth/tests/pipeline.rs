@@ -104,7 +104,7 @@ fn a_known_atlas_path_is_recovered() {
     let mut paths = Trajectories::default();
     simulate(&Linkage::new(m), m.positions(), &CrankAngles::linspace(0.0, TAU, 2000), &mut paths);
     let path = paths.points(m.target());
-    let polyline_cd = linksmith_synth::objective::polyline_chamfer(&target.raw, &path, true, None);
+    let polyline_cd = linksmith_synth::objective::polyline_chamfer(&target.raw, &path, true, 0.0, None);
     assert!(polyline_cd < 1e-3 * target.scale, "polyline CD {polyline_cd}");
     assert_no_locking(&result);
 }
