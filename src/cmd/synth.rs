@@ -219,8 +219,11 @@ pub fn open_atlas(dir: Option<&Path>, size: usize) -> anyhow::Result<Atlas> {
         "building the default atlas ({size} mechanisms) in {} (once)",
         dir.display()
     );
+    // Joint counts from 5: four-joint mechanisms only trace circular arcs (the target rides
+    // on the rocker), and small mechanisms must be there for `--max-joints` queries.
     let options = linksmith_atlas::GenerateOptions {
         count: size,
+        joints: 5..=20,
         ..Default::default()
     };
     let bar = ProgressBar::new(size as u64);

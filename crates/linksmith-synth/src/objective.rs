@@ -14,10 +14,9 @@
 //!   directions (closed) or over the two directions with ends matched (open). Whole-point
 //!   shifts leave up to half a spacing of sliding between two samplings of one curve; the
 //!   oversampling makes that floor negligible.
-//! - CD between the target and every `OD_OVERSAMPLING`-th resampled path point, measuring
-//!   each point's distance to the other curve's polyline rather than to its nearest sample:
-//!   two samplings of the same curve then score (nearly) zero, instead of a floor of about a
-//!   quarter of the spacing.
+//! - CD between every `OD_OVERSAMPLING`-th point of each curve and the other curve's dense
+//!   polyline, rather than its nearest sample: two samplings of the same curve then score
+//!   (nearly) zero, instead of a floor of about a quarter of the spacing.
 
 use std::f64::consts::TAU;
 
@@ -54,7 +53,6 @@ impl Default for ObjectiveOptions {
 /// One candidate's optimisation problem: a topology, a target in the working frame.
 pub struct Problem<'a> {
     linkage: &'a Linkage,
-    target: &'a [[f64; 2]],
     dense_target: &'a [[f64; 2]],
     closed: bool,
     steps: usize,
@@ -73,8 +71,7 @@ pub struct Scratch {
     path_gradient: Vec<[f64; 2]>,
     od_path: Vec<[f64; 2]>,
     od_gradient: Vec<[f64; 2]>,
-    sparse_path: Vec<[f64; 2]>,
-    sparse_gradient: Vec<[f64; 2]>,
+    scaled_od_gradient: Vec<[f64; 2]>,
     plan: OrderedDistancePlan,
     resampler: ArcResampler,
 }
@@ -92,8 +89,7 @@ impl Scratch {
             path_gradient: Vec::new(),
             od_path: Vec::new(),
             od_gradient: Vec::new(),
-            sparse_path: Vec::new(),
-            sparse_gradient: Vec::new(),
+            scaled_od_gradient: Vec::new(),
             plan: OrderedDistancePlan::new((OD_OVERSAMPLING * target_points).max(1))
                 .expect("a plan for a positive point count"),
             resampler: ArcResampler::default(),
@@ -111,13 +107,12 @@ pub struct ObjectiveParts {
 }
 
 impl<'a> Problem<'a> {
-    /// A problem over `linkage` tracing `target` (working frame), sampling the crank at
-    /// `options.steps` angles (at least 8). `dense_target` is the same curve at
-    /// `OD_OVERSAMPLING` times the spacing density, with `dense_target[OD_OVERSAMPLING * i] =
-    /// target[i]` (closed: `OD_OVERSAMPLING * M` points; open: `OD_OVERSAMPLING * (M - 1) + 1`).
+    /// A problem over `linkage` tracing `dense_target` (working frame: the target at
+    /// `OD_OVERSAMPLING` times its point density, `OD_OVERSAMPLING * M` points when closed,
+    /// `OD_OVERSAMPLING * (M - 1) + 1` when open), sampling the crank at `options.steps`
+    /// angles (at least 8).
     pub fn new(
         linkage: &'a Linkage,
-        target: &'a [[f64; 2]],
         dense_target: &'a [[f64; 2]],
         closed: bool,
         options: ObjectiveOptions,
@@ -128,7 +123,6 @@ impl<'a> Problem<'a> {
         });
         Self {
             linkage,
-            target,
             dense_target,
             closed,
             steps,
@@ -207,24 +201,19 @@ impl<'a> Problem<'a> {
             return None;
         }
         let want_gradient = gradient.is_some();
-        let stride = OD_OVERSAMPLING;
-        scratch.sparse_path.clear();
-        scratch
-            .sparse_path
-            .extend(scratch.od_path.iter().step_by(stride.max(1)).copied());
-        scratch.sparse_gradient.clear();
-        scratch
-            .sparse_gradient
-            .resize(scratch.sparse_path.len(), [0.0; 2]);
-        let chamfer = polyline_chamfer(
-            self.target,
-            &scratch.sparse_path,
-            self.closed,
-            self.chamfer_smoothing,
-            want_gradient.then_some(&mut scratch.sparse_gradient[..]),
-        );
         scratch.od_gradient.clear();
         scratch.od_gradient.resize(dense, [0.0; 2]);
+        let chamfer = polyline_chamfer(
+            self.dense_target,
+            &scratch.od_path,
+            OD_OVERSAMPLING,
+            self.closed,
+            self.chamfer_smoothing,
+            want_gradient.then_some(&mut scratch.od_gradient[..]),
+        );
+        scratch.scaled_od_gradient.clear();
+        scratch.scaled_od_gradient.resize(dense, [0.0; 2]);
+
         let ordered_raw = if self.closed {
             let od = scratch
                 .plan
@@ -236,7 +225,7 @@ impl<'a> Problem<'a> {
                     &scratch.od_path,
                     od.shift,
                     od.reversed,
-                    &mut scratch.od_gradient,
+                    &mut scratch.scaled_od_gradient,
                 )
                 .ok()?;
             }
@@ -245,7 +234,7 @@ impl<'a> Problem<'a> {
             open_ordered_distance(
                 self.dense_target,
                 &scratch.od_path,
-                want_gradient.then_some(&mut scratch.od_gradient[..]),
+                want_gradient.then_some(&mut scratch.scaled_od_gradient[..]),
             )
         };
         let Some(gradient) = gradient else {
@@ -254,13 +243,9 @@ impl<'a> Problem<'a> {
                 ordered_raw,
             });
         };
-        for g in scratch.od_gradient.iter_mut() {
-            g[0] *= self.od_weight;
-            g[1] *= self.od_weight;
-        }
-        for (k, g) in scratch.sparse_gradient.iter().enumerate() {
-            scratch.od_gradient[k * stride][0] += g[0];
-            scratch.od_gradient[k * stride][1] += g[1];
+        for (total, g) in scratch.od_gradient.iter_mut().zip(&scratch.scaled_od_gradient) {
+            total[0] += self.od_weight * g[0];
+            total[1] += self.od_weight * g[1];
         }
         scratch.path_gradient.clear();
         scratch.path_gradient.resize(self.steps, [0.0; 2]);
@@ -467,20 +452,28 @@ fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
     (tau, dx * dx + dy * dy)
 }
 
-/// Symmetric point-to-polyline Chamfer distance: the mean over `a`'s points of the distance
-/// to `b`'s polyline plus the mean over `b`'s points of the distance to `a`'s polyline
-/// (both closed loops when `closed`). Each distance `d` counts as
+/// Symmetric point-to-polyline Chamfer distance between two densely sampled curves: the
+/// mean over every `stride`-th point of `a` of its distance to `b`'s polyline, plus the same
+/// from `b` to `a` (closed loops when `closed`). Each distance `d` counts as
 /// `sqrt(d^2 + smoothing^2) - smoothing`. Adds the gradient with respect to `b` to
 /// `gradient_b`.
+///
+/// The nearest segment is found on the coarse polyline through every `stride`-th point,
+/// then refined among the dense segments of the coarse segment and its two neighbours: the
+/// dense polyline's chord error is `stride^2` times smaller than the coarse one's, which
+/// would otherwise leave a floor (about `kappa h^2 / 8` for spacing `h`) that hides the last
+/// stages of refinement.
 pub fn polyline_chamfer(
     a: &[[f64; 2]],
     b: &[[f64; 2]],
+    stride: usize,
     closed: bool,
     smoothing: f64,
     mut gradient_b: Option<&mut [[f64; 2]]>,
 ) -> f64 {
+    let stride = stride.max(1);
     let e2 = smoothing * smoothing;
-    // Value and d(value)/d(d)/d of one distance, from its square.
+    // Value and d(value)/d(d) / d of one distance, from its square.
     let term = |d2: f64| -> (f64, f64) {
         if smoothing > 0.0 {
             let r = (d2 + e2).sqrt();
@@ -490,21 +483,48 @@ pub fn polyline_chamfer(
             (d, if d > 0.0 { 1.0 / d } else { 0.0 })
         }
     };
-    let segments = |n: usize| if closed { n } else { n.saturating_sub(1) };
+    // Nearest point of `curve`'s dense polyline to `p`: (segment start index, fraction, d^2).
     let nearest = |p: [f64; 2], curve: &[[f64; 2]]| -> (usize, f64, f64) {
         let n = curve.len();
+        let dense_segments = if closed { n } else { n.saturating_sub(1) };
+        let coarse_points = n.div_ceil(stride);
+        let coarse_segments = if closed {
+            coarse_points
+        } else {
+            coarse_points.saturating_sub(1)
+        };
+        let mut coarse = (0usize, f64::INFINITY);
+        for k in 0..coarse_segments.max(1) {
+            let from = (k * stride) % n;
+            let to = ((k + 1) * stride).min(if closed { usize::MAX } else { n - 1 }) % n;
+            let (_, d2) = nearest_on_segment(p, curve[from], curve[to]);
+            if d2 < coarse.1 {
+                coarse = (k, d2);
+            }
+        }
         let mut best = (0usize, 0.0, f64::INFINITY);
-        for k in 0..segments(n).max(1) {
-            let (tau, d2) = nearest_on_segment(p, curve[k], curve[(k + 1) % n]);
-            if d2 < best.2 {
-                best = (k, tau, d2);
+        let first = coarse.0 as isize - 1;
+        for c in first..first + 3 {
+            let c = if closed {
+                c.rem_euclid(coarse_segments.max(1) as isize) as usize
+            } else if c < 0 || c as usize >= coarse_segments.max(1) {
+                continue;
+            } else {
+                c as usize
+            };
+            for k in c * stride..((c + 1) * stride).min(dense_segments.max(1)) {
+                let (tau, d2) = nearest_on_segment(p, curve[k], curve[(k + 1) % n]);
+                if d2 < best.2 {
+                    best = (k, tau, d2);
+                }
             }
         }
         best
     };
-    let (na, nb) = (a.len() as f64, b.len() as f64);
+    let count = |n: usize| n.div_ceil(stride) as f64;
+    let (na, nb) = (count(a.len()), count(b.len()));
     let mut sum_a = 0.0;
-    for &p in a {
+    for &p in a.iter().step_by(stride) {
         let (k, tau, d2) = nearest(p, b);
         let (value, slope) = term(d2);
         sum_a += value;
@@ -524,7 +544,8 @@ pub fn polyline_chamfer(
         }
     }
     let mut sum_b = 0.0;
-    for (index, &p) in b.iter().enumerate() {
+    for index in (0..b.len()).step_by(stride) {
+        let p = b[index];
         let (k, tau, d2) = nearest(p, a);
         let (value, slope) = term(d2);
         sum_b += value;
@@ -666,10 +687,8 @@ mod tests {
             OD_OVERSAMPLING * (target.len() - 1) + 1
         };
         let dense = linksmith_curve::resample(&target, dense_points, closed);
-        let target = dense.iter().step_by(OD_OVERSAMPLING).copied().collect::<Vec<_>>();
         let problem = Problem::new(
             &linkage,
-            &target,
             &dense,
             closed,
             ObjectiveOptions {
@@ -684,6 +703,7 @@ mod tests {
         }
         let mut scratch = Scratch::new(target.len());
         let mut gradient = vec![0.0; problem.dimension()];
+        let _ = &target;
         problem
             .evaluate(&x, Some(&mut gradient), &mut scratch)
             .unwrap();
@@ -735,7 +755,7 @@ mod tests {
         let (a, b) = (circle(200, 0.0), circle(200, 0.5));
         let mut nearest = Vec::new();
         let pointwise = chamfer_with_gradient(&a, &b, None, &mut nearest);
-        let polyline = polyline_chamfer(&a, &b, true, 0.0, None);
+        let polyline = polyline_chamfer(&a, &b, 1, true, 0.0, None);
         assert!(pointwise > 0.01, "{pointwise}");
         assert!(polyline < 1e-3, "{polyline}");
     }
@@ -744,9 +764,9 @@ mod tests {
     fn polyline_chamfer_gradient_matches_finite_differences() {
         let a: Vec<[f64; 2]> = (0..30).map(|i| [(i as f64 * 0.21).cos() * 1.3, (i as f64 * 0.21).sin()]).collect();
         let b: Vec<[f64; 2]> = (0..25).map(|i| [(i as f64 * 0.25).sin() * 1.1 + 0.05, (i as f64 * 0.25).cos() * 0.9]).collect();
-        for (closed, smoothing) in [(true, 0.0), (false, 0.0), (true, 0.05)] {
+        for (closed, smoothing, stride) in [(true, 0.0, 1), (false, 0.0, 1), (true, 0.05, 1), (true, 0.0, 5), (false, 0.01, 5)] {
             let mut gradient = vec![[0.0; 2]; b.len()];
-            polyline_chamfer(&a, &b, closed, smoothing, Some(&mut gradient));
+            polyline_chamfer(&a, &b, stride, closed, smoothing, Some(&mut gradient));
             for k in 0..b.len() {
                 for d in 0..2 {
                     let h = 1e-7;
@@ -754,8 +774,8 @@ mod tests {
                     plus[k][d] += h;
                     let mut minus = b.clone();
                     minus[k][d] -= h;
-                    let numeric = (polyline_chamfer(&a, &plus, closed, smoothing, None)
-                        - polyline_chamfer(&a, &minus, closed, smoothing, None))
+                    let numeric = (polyline_chamfer(&a, &plus, stride, closed, smoothing, None)
+                        - polyline_chamfer(&a, &minus, stride, closed, smoothing, None))
                         / (2.0 * h);
                     assert!((numeric - gradient[k][d]).abs() < 1e-6, "{closed} {k} {d}: {numeric} vs {}", gradient[k][d]);
                 }

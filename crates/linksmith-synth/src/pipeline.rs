@@ -391,7 +391,7 @@ pub fn synthesize(
     // Final check at 2000 angles in the user's units.
     let mut solutions: Vec<(f64, Solution)> = seeds
         .par_iter()
-        .filter_map(|seed| finish(seed, target, options))
+        .filter_map(|seed| finish(seed, target))
         .collect();
     let verified = solutions.len();
     if std::env::var_os("LINKSMITH_DEBUG").is_some() {
@@ -465,7 +465,6 @@ fn refine_all(
                 if !cancel.load(Ordering::Relaxed) {
                     let problem = Problem::new(
                         &seed.linkage,
-                        &target.points,
                         &target.dense,
                         target.closed,
                         objective,
@@ -584,7 +583,7 @@ fn initial_range(mechanism: &Mechanism, linkage: &Linkage, target: &Target) -> O
     (end - start <= TAU).then_some([start, end])
 }
 
-fn finish(seed: &Seed, target: &Target, options: &SynthesisOptions) -> Option<(f64, Solution)> {
+fn finish(seed: &Seed, target: &Target) -> Option<(f64, Solution)> {
     if !seed.state.value.is_finite() {
         return None;
     }
@@ -608,9 +607,11 @@ fn finish(seed: &Seed, target: &Target, options: &SynthesisOptions) -> Option<(f
     let score = score(&mechanism, &target.raw, target.closed)?;
     let cd_normalized = score.cd / target.scale;
     let od_normalized = score.od / (target.scale * target.scale);
-    let rank = cd_normalized + options.od_weight * od_normalized / TAU;
+    // Rank by the refined objective (at 2000 crank samples, free of sampling floors), not by
+    // the reported CD, whose floor of about half a point spacing would make near-exact
+    // solutions tie at random.
     Some((
-        rank,
+        seed.state.value,
         Solution {
             mechanism,
             cd: score.cd,

@@ -35,7 +35,7 @@ fn small_options() -> SynthesisOptions {
         retrieve: 60,
         rerank: 20,
         stage1_iterations: 5,
-        stage1_steps: 200,
+        stage1_steps: 600,
         keep: 5,
         stage2_iterations: 40,
         stage2_steps: 2000,
@@ -95,6 +95,7 @@ fn a_known_atlas_path_is_recovered() {
     )
     .unwrap();
     let best = &result.solutions[0];
+    eprintln!("{:?}", result.solutions.iter().map(|s| (s.atlas_index, s.cd_normalized, s.od_normalized, s.history.first().copied(), s.history.get(5).copied(), s.history.last().copied(), s.history.len())).collect::<Vec<_>>());
     assert_eq!(best.atlas_index, index);
     // The reported CD (the independent checker's: 1000 vs 1000 resampled points) has a
     // floor of about half the point spacing; against the polyline it is essentially zero.
@@ -104,7 +105,7 @@ fn a_known_atlas_path_is_recovered() {
     let mut paths = Trajectories::default();
     simulate(&Linkage::new(m), m.positions(), &CrankAngles::linspace(0.0, TAU, 2000), &mut paths);
     let path = paths.points(m.target());
-    let polyline_cd = linksmith_synth::objective::polyline_chamfer(&target.raw, &path, true, 0.0, None);
+    let polyline_cd = linksmith_synth::objective::polyline_chamfer(&target.raw, &path, 1, true, 0.0, None);
     assert!(polyline_cd < 1e-3 * target.scale, "polyline CD {polyline_cd}");
     assert_no_locking(&result);
 }
@@ -196,4 +197,5 @@ fn bad_targets_are_refused() {
     assert!(error(vec![[1.0, 1.0]; 10]).contains("bad"));
     assert!(error(vec![[0.0, 0.0], [1.0, f64::NAN], [2.0, 0.0], [3.0, 1.0]]).contains("bad"));
 }
+
 
