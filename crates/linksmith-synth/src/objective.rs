@@ -3,8 +3,9 @@
 //! (and, for open targets, the two ends of the crank-angle range).
 //!
 //! Variables: `x = [x_0, y_0, x_1, y_1, ...]` (all joint positions), then for open targets
-//! `t_start, t_end`. Closed targets are traced over a full turn sampled at `steps`
-//! angles `2 pi k / steps`; open targets over `linspace(t_start, t_end, steps)`.
+//! `t_start, t_end`. Closed targets are traced over a full turn sampled at the `steps - 1`
+//! distinct angles of `linspace(0, 2 pi, steps)`; open targets over
+//! `linspace(t_start, t_end, steps)`.
 //!
 //! The path samples are first resampled at equal arc-length spacing (differentiably), as
 //! the final check does, so the objective measures shape and not how fast the crank drives
@@ -118,9 +119,17 @@ impl<'a> Problem<'a> {
         options: ObjectiveOptions,
     ) -> Self {
         let steps = options.steps.max(8);
+        // Closed: the distinct angles of `linspace(0, 2 pi, steps)`, exactly those the final
+        // check (and the independent checker) simulates, so a mechanism refined at 2000 steps
+        // cannot lock between them.
         let fixed_angles = closed.then(|| {
-            CrankAngles::from_angles((0..steps).map(|k| TAU * k as f64 / steps as f64).collect())
+            CrankAngles::from_angles(
+                (0..steps - 1)
+                    .map(|k| TAU * k as f64 / (steps - 1) as f64)
+                    .collect(),
+            )
         });
+        let steps = if closed { steps - 1 } else { steps };
         Self {
             linkage,
             dense_target,

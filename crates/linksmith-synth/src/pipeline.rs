@@ -69,14 +69,14 @@ impl Default for SynthesisOptions {
             rerank: 300,
             stage1_iterations: 10,
             stage1_steps: 200,
-            keep: 30,
-            stage2_iterations: 150,
+            keep: 60,
+            stage2_iterations: 500,
             stage2_steps: 2000,
             solutions: 5,
             max_joints: None,
             allow_mirror: true,
-            od_weight: 0.25,
-            chamfer_smoothing: 0.0,
+            od_weight: 5.0,
+            chamfer_smoothing: 0.003,
             bfgs: BfgsOptions::default(),
             exclude_test_split: false,
             seed: 0,
@@ -197,6 +197,9 @@ struct Seed {
     mirrored: bool,
     linkage: Linkage,
     mechanism: Mechanism,
+    /// Where refinement started (the fallback when a coarse stage ends in a configuration
+    /// that locks between its samples).
+    start: Vec<f64>,
     state: State,
 }
 
@@ -335,6 +338,7 @@ pub fn synthesize(
                 mirrored: registration.mirrored,
                 linkage,
                 mechanism,
+                start: x.clone(),
                 state: State::new(x),
             })
         })
@@ -470,6 +474,16 @@ fn refine_all(
                         objective,
                     );
                     bfgs::run(&problem, &mut seed.state, iterations, &options.bfgs, scratch);
+                    if seed.state.status == bfgs::Status::Infeasible && seed.state.x != seed.start {
+                        // The coarser previous stage ended where this stage's finer crank
+                        // sampling finds a lock: start again from the retrieved mechanism.
+                        let history = std::mem::take(&mut seed.state.history);
+                        seed.state = State::new(seed.start.clone());
+                        bfgs::run(&problem, &mut seed.state, iterations, &options.bfgs, scratch);
+                        if seed.state.history.is_empty() {
+                            seed.state.history = history;
+                        }
+                    }
                 }
                 progress(Event::Advance(1));
                 seed
