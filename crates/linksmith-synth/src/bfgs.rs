@@ -188,7 +188,11 @@ pub fn run(
         };
 
         // s = x_new - x, y = g_new - g; skip the update unless y's is safely positive.
-        let s: Vec<f64> = best_trial.iter().zip(&state.x).map(|(a, b)| a - b).collect();
+        let s: Vec<f64> = best_trial
+            .iter()
+            .zip(&state.x)
+            .map(|(a, b)| a - b)
+            .collect();
         let y: Vec<f64> = best_trial_gradient
             .iter()
             .zip(&state.gradient)

@@ -252,7 +252,11 @@ impl<'a> Problem<'a> {
                 ordered_raw,
             });
         };
-        for (total, g) in scratch.od_gradient.iter_mut().zip(&scratch.scaled_od_gradient) {
+        for (total, g) in scratch
+            .od_gradient
+            .iter_mut()
+            .zip(&scratch.scaled_od_gradient)
+        {
             total[0] += self.od_weight * g[0];
             total[1] += self.od_weight * g[1];
         }
@@ -653,11 +657,11 @@ pub fn open_ordered_distance(
     let (forward, backward) = (cost(false), cost(true));
     let reversed = backward < forward;
     if let Some(gradient) = gradient {
-        for i in 0..m {
+        for (i, t) in target.iter().enumerate() {
             let j = if reversed { m - 1 - i } else { i };
             gradient[j] = [
-                2.0 * (path[j][0] - target[i][0]) / m as f64,
-                2.0 * (path[j][1] - target[i][1]) / m as f64,
+                2.0 * (path[j][0] - t[0]) / m as f64,
+                2.0 * (path[j][1] - t[1]) / m as f64,
             ];
         }
     }
@@ -688,7 +692,12 @@ mod tests {
         let target: Vec<[f64; 2]> = paths.points(mechanism.target())[..40]
             .iter()
             .enumerate()
-            .map(|(i, p)| [p[0] + 0.01 * (i as f64).sin(), p[1] + 0.004 * (i as f64 * 0.7).cos()])
+            .map(|(i, p)| {
+                [
+                    p[0] + 0.01 * (i as f64).sin(),
+                    p[1] + 0.004 * (i as f64 * 0.7).cos(),
+                ]
+            })
             .collect();
         let dense_points = if closed {
             OD_OVERSAMPLING * target.len()
@@ -771,9 +780,24 @@ mod tests {
 
     #[test]
     fn polyline_chamfer_gradient_matches_finite_differences() {
-        let a: Vec<[f64; 2]> = (0..30).map(|i| [(i as f64 * 0.21).cos() * 1.3, (i as f64 * 0.21).sin()]).collect();
-        let b: Vec<[f64; 2]> = (0..25).map(|i| [(i as f64 * 0.25).sin() * 1.1 + 0.05, (i as f64 * 0.25).cos() * 0.9]).collect();
-        for (closed, smoothing, stride) in [(true, 0.0, 1), (false, 0.0, 1), (true, 0.05, 1), (true, 0.0, 5), (false, 0.01, 5)] {
+        let a: Vec<[f64; 2]> = (0..30)
+            .map(|i| [(i as f64 * 0.21).cos() * 1.3, (i as f64 * 0.21).sin()])
+            .collect();
+        let b: Vec<[f64; 2]> = (0..25)
+            .map(|i| {
+                [
+                    (i as f64 * 0.25).sin() * 1.1 + 0.05,
+                    (i as f64 * 0.25).cos() * 0.9,
+                ]
+            })
+            .collect();
+        for (closed, smoothing, stride) in [
+            (true, 0.0, 1),
+            (false, 0.0, 1),
+            (true, 0.05, 1),
+            (true, 0.0, 5),
+            (false, 0.01, 5),
+        ] {
             let mut gradient = vec![[0.0; 2]; b.len()];
             polyline_chamfer(&a, &b, stride, closed, smoothing, Some(&mut gradient));
             for k in 0..b.len() {
@@ -786,7 +810,11 @@ mod tests {
                     let numeric = (polyline_chamfer(&a, &plus, stride, closed, smoothing, None)
                         - polyline_chamfer(&a, &minus, stride, closed, smoothing, None))
                         / (2.0 * h);
-                    assert!((numeric - gradient[k][d]).abs() < 1e-6, "{closed} {k} {d}: {numeric} vs {}", gradient[k][d]);
+                    assert!(
+                        (numeric - gradient[k][d]).abs() < 1e-6,
+                        "{closed} {k} {d}: {numeric} vs {}",
+                        gradient[k][d]
+                    );
                 }
             }
         }
@@ -794,17 +822,24 @@ mod tests {
 
     #[test]
     fn resampler_gradient_matches_finite_differences() {
-        let path: Vec<[f64; 2]> = (0..37).map(|i| {
-            let t = i as f64 * 0.17;
-            [t.cos() * (1.0 + 0.3 * (3.0 * t).sin()), t.sin()]
-        }).collect();
-        let weights: Vec<[f64; 2]> = (0..20).map(|j| [(j as f64 * 0.7).sin(), (j as f64 * 0.3).cos()]).collect();
+        let path: Vec<[f64; 2]> = (0..37)
+            .map(|i| {
+                let t = i as f64 * 0.17;
+                [t.cos() * (1.0 + 0.3 * (3.0 * t).sin()), t.sin()]
+            })
+            .collect();
+        let weights: Vec<[f64; 2]> = (0..20)
+            .map(|j| [(j as f64 * 0.7).sin(), (j as f64 * 0.3).cos()])
+            .collect();
         for closed in [true, false] {
             let mut resampler = ArcResampler::default();
             let mut out = vec![[0.0; 2]; 20];
             let loss = |r: &mut ArcResampler, p: &[[f64; 2]], out: &mut [[f64; 2]]| {
                 assert!(r.forward(p, closed, out));
-                out.iter().zip(&weights).map(|(o, w)| o[0] * w[0] + o[1] * w[1]).sum::<f64>()
+                out.iter()
+                    .zip(&weights)
+                    .map(|(o, w)| o[0] * w[0] + o[1] * w[1])
+                    .sum::<f64>()
             };
             loss(&mut resampler, &path, &mut out);
             let mut gradient = vec![[0.0; 2]; path.len()];
@@ -816,8 +851,14 @@ mod tests {
                     plus[k][d] += h;
                     let mut minus = path.clone();
                     minus[k][d] -= h;
-                    let numeric = (loss(&mut resampler, &plus, &mut out) - loss(&mut resampler, &minus, &mut out)) / (2.0 * h);
-                    assert!((numeric - gradient[k][d]).abs() < 1e-5, "{closed} {k} {d}: {numeric} vs {}", gradient[k][d]);
+                    let numeric = (loss(&mut resampler, &plus, &mut out)
+                        - loss(&mut resampler, &minus, &mut out))
+                        / (2.0 * h);
+                    assert!(
+                        (numeric - gradient[k][d]).abs() < 1e-5,
+                        "{closed} {k} {d}: {numeric} vs {}",
+                        gradient[k][d]
+                    );
                 }
             }
         }
@@ -825,8 +866,12 @@ mod tests {
 
     #[test]
     fn chamfer_matches_the_curve_crate() {
-        let a: Vec<[f64; 2]> = (0..37).map(|i| [(i as f64 * 0.3).cos(), (i as f64 * 0.5).sin()]).collect();
-        let b: Vec<[f64; 2]> = (0..53).map(|i| [(i as f64 * 0.2).sin(), (i as f64 * 0.1).cos() * 0.7]).collect();
+        let a: Vec<[f64; 2]> = (0..37)
+            .map(|i| [(i as f64 * 0.3).cos(), (i as f64 * 0.5).sin()])
+            .collect();
+        let b: Vec<[f64; 2]> = (0..53)
+            .map(|i| [(i as f64 * 0.2).sin(), (i as f64 * 0.1).cos() * 0.7])
+            .collect();
         let mut nearest = Vec::new();
         let ours = chamfer_with_gradient(&a, &b, None, &mut nearest);
         let reference = linksmith_curve::chamfer_distance_brute_force(&a, &b);

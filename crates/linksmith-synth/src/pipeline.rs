@@ -286,9 +286,7 @@ pub fn synthesize(
         .iter()
         .take(12)
         .map(|(residual, index, registration)| {
-            let inverse = registration
-                .inverse()
-                .then(&target.registration_to_working);
+            let inverse = registration.inverse().then(&target.registration_to_working);
             CandidateView {
                 atlas_index: *index,
                 residual: *residual,
@@ -360,7 +358,13 @@ pub fn synthesize(
     check_cancel()?;
     if std::env::var_os("LINKSMITH_DEBUG").is_some() {
         for seed in &seeds {
-            eprintln!("stage1 {} value {} status {:?} history {:?}", seed.atlas_index, seed.state.value, seed.state.status, &seed.state.history[..seed.state.history.len().min(3)]);
+            eprintln!(
+                "stage1 {} value {} status {:?} history {:?}",
+                seed.atlas_index,
+                seed.state.value,
+                seed.state.status,
+                &seed.state.history[..seed.state.history.len().min(3)]
+            );
         }
     }
     seeds.retain(|s| s.state.value.is_finite());
@@ -400,7 +404,13 @@ pub fn synthesize(
     let verified = solutions.len();
     if std::env::var_os("LINKSMITH_DEBUG").is_some() {
         for seed in &seeds {
-            eprintln!("seed {} value {} status {:?} history {:?}", seed.atlas_index, seed.state.value, seed.state.status, &seed.state.history[..seed.state.history.len().min(3)]);
+            eprintln!(
+                "seed {} value {} status {:?} history {:?}",
+                seed.atlas_index,
+                seed.state.value,
+                seed.state.status,
+                &seed.state.history[..seed.state.history.len().min(3)]
+            );
         }
     }
     solutions.sort_by(|a, b| {
@@ -467,19 +477,27 @@ fn refine_all(
             || Scratch::new(target.points.len()),
             |scratch, mut seed| {
                 if !cancel.load(Ordering::Relaxed) {
-                    let problem = Problem::new(
-                        &seed.linkage,
-                        &target.dense,
-                        target.closed,
-                        objective,
+                    let problem =
+                        Problem::new(&seed.linkage, &target.dense, target.closed, objective);
+                    bfgs::run(
+                        &problem,
+                        &mut seed.state,
+                        iterations,
+                        &options.bfgs,
+                        scratch,
                     );
-                    bfgs::run(&problem, &mut seed.state, iterations, &options.bfgs, scratch);
                     if seed.state.status == bfgs::Status::Infeasible && seed.state.x != seed.start {
                         // The coarser previous stage ended where this stage's finer crank
                         // sampling finds a lock: start again from the retrieved mechanism.
                         let history = std::mem::take(&mut seed.state.history);
                         seed.state = State::new(seed.start.clone());
-                        bfgs::run(&problem, &mut seed.state, iterations, &options.bfgs, scratch);
+                        bfgs::run(
+                            &problem,
+                            &mut seed.state,
+                            iterations,
+                            &options.bfgs,
+                            scratch,
+                        );
                         if seed.state.history.is_empty() {
                             seed.state.history = history;
                         }
@@ -617,7 +635,10 @@ fn finish(seed: &Seed, target: &Target) -> Option<(f64, Solution)> {
         .ok()?
         .with_crank_angle_range(Some(range))
         .ok()?
-        .with_name(Some(format!("{} (atlas #{})", target.name, seed.atlas_index)));
+        .with_name(Some(format!(
+            "{} (atlas #{})",
+            target.name, seed.atlas_index
+        )));
     let score = score(&mechanism, &target.raw, target.closed)?;
     let cd_normalized = score.cd / target.scale;
     let od_normalized = score.od / (target.scale * target.scale);
@@ -659,16 +680,21 @@ fn jittered(mechanism: &Mechanism, seed: u64, atlas_index: usize) -> Option<Mech
     let moved = mechanism.with_positions(positions).ok()?;
     let angles = CrankAngles::linspace(0.0, TAU, 200);
     let mut paths = Trajectories::default();
-    simulate(&Linkage::new(&moved), moved.positions(), &angles, &mut paths)
-        .is_full()
-        .then_some(moved)
+    simulate(
+        &Linkage::new(&moved),
+        moved.positions(),
+        &angles,
+        &mut paths,
+    )
+    .is_full()
+    .then_some(moved)
 }
 
 /// Two solutions are near-copies when they share a topology and score within a few
 /// percent of each other (refinement drove them to the same mechanism).
 fn near_copy(a: &Solution, b: &Solution) -> bool {
-    let same_topology = a.mechanism.edges() == b.mechanism.edges()
-        && a.mechanism.ground() == b.mechanism.ground();
+    let same_topology =
+        a.mechanism.edges() == b.mechanism.edges() && a.mechanism.ground() == b.mechanism.ground();
     let close = |x: f64, y: f64, tol: f64| (x - y).abs() <= tol * x.abs().max(y.abs());
     same_topology
         && close(a.cd_normalized, b.cd_normalized, 0.02)

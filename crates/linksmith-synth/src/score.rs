@@ -26,7 +26,14 @@ pub fn score(mechanism: &Mechanism, target: &[[f64; 2]], closed: bool) -> Option
     let [start, end] = mechanism.crank_angle_range();
     let angles = CrankAngles::linspace(start, end, CHECK_STEPS);
     let mut paths = Trajectories::default();
-    if !simulate(&Linkage::new(mechanism), mechanism.positions(), &angles, &mut paths).is_full() {
+    if !simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    )
+    .is_full()
+    {
         return None;
     }
     let path = paths.points(mechanism.target());

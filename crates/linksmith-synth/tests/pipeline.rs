@@ -46,11 +46,25 @@ fn small_options() -> SynthesisOptions {
 
 /// The path of atlas mechanism `index` over crank angles `[start, end]`, moved by a
 /// similarity transform (as a user's target would be: other place, size and orientation).
-fn traced(index: usize, start: f64, end: f64, points: usize, transform: Similarity) -> Vec<[f64; 2]> {
+fn traced(
+    index: usize,
+    start: f64,
+    end: f64,
+    points: usize,
+    transform: Similarity,
+) -> Vec<[f64; 2]> {
     let mechanism = atlas().mechanism(index);
     let angles = CrankAngles::linspace(start, end, points);
     let mut paths = Trajectories::default();
-    assert!(simulate(&Linkage::new(&mechanism), mechanism.positions(), &angles, &mut paths).is_full());
+    assert!(
+        simulate(
+            &Linkage::new(&mechanism),
+            mechanism.positions(),
+            &angles,
+            &mut paths
+        )
+        .is_full()
+    );
     transform.apply_all(&paths.points(mechanism.target()))
 }
 
@@ -74,7 +88,10 @@ fn assert_no_locking(result: &linksmith_synth::SynthesisResult) {
             &CrankAngles::linspace(a, b, 2000),
             &mut paths,
         );
-        assert!(assembly.is_full(), "a returned solution locks: {assembly:?}");
+        assert!(
+            assembly.is_full(),
+            "a returned solution locks: {assembly:?}"
+        );
     }
 }
 
@@ -95,7 +112,22 @@ fn a_known_atlas_path_is_recovered() {
     )
     .unwrap();
     let best = &result.solutions[0];
-    eprintln!("{:?}", result.solutions.iter().map(|s| (s.atlas_index, s.cd_normalized, s.od_normalized, s.history.first().copied(), s.history.get(5).copied(), s.history.last().copied(), s.history.len())).collect::<Vec<_>>());
+    eprintln!(
+        "{:?}",
+        result
+            .solutions
+            .iter()
+            .map(|s| (
+                s.atlas_index,
+                s.cd_normalized,
+                s.od_normalized,
+                s.history.first().copied(),
+                s.history.get(5).copied(),
+                s.history.last().copied(),
+                s.history.len()
+            ))
+            .collect::<Vec<_>>()
+    );
     assert_eq!(best.atlas_index, index);
     // The reported CD (the independent checker's: 1000 vs 1000 resampled points) has a
     // floor of about half the point spacing; against the polyline it is essentially zero.
@@ -103,10 +135,19 @@ fn a_known_atlas_path_is_recovered() {
     assert!(best.od_normalized < 1e-4, "OD {}", best.od_normalized);
     let m = &best.mechanism;
     let mut paths = Trajectories::default();
-    simulate(&Linkage::new(m), m.positions(), &CrankAngles::linspace(0.0, TAU, 2000), &mut paths);
+    simulate(
+        &Linkage::new(m),
+        m.positions(),
+        &CrankAngles::linspace(0.0, TAU, 2000),
+        &mut paths,
+    );
     let path = paths.points(m.target());
-    let polyline_cd = linksmith_synth::objective::polyline_chamfer(&target.raw, &path, 1, true, 0.0, None);
-    assert!(polyline_cd < 1e-3 * target.scale, "polyline CD {polyline_cd}");
+    let polyline_cd =
+        linksmith_synth::objective::polyline_chamfer(&target.raw, &path, 1, true, 0.0, None);
+    assert!(
+        polyline_cd < 1e-3 * target.scale,
+        "polyline CD {polyline_cd}"
+    );
     assert_no_locking(&result);
 }
 
@@ -169,7 +210,10 @@ fn refinement_decreases_the_objective() {
 fn same_result_whatever_the_thread_count() {
     let target = Target::new("known", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| {
             synthesize(
                 &target,
@@ -192,10 +236,9 @@ fn same_result_whatever_the_thread_count() {
 
 #[test]
 fn bad_targets_are_refused() {
-    let error = |points: Vec<[f64; 2]>| Target::new("bad", points, None, 7).unwrap_err().to_string();
+    let error =
+        |points: Vec<[f64; 2]>| Target::new("bad", points, None, 7).unwrap_err().to_string();
     assert!(error(vec![[1.0, 1.0]]).contains("bad"));
     assert!(error(vec![[1.0, 1.0]; 10]).contains("bad"));
     assert!(error(vec![[0.0, 0.0], [1.0, f64::NAN], [2.0, 0.0], [3.0, 1.0]]).contains("bad"));
 }
-
-
