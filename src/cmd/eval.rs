@@ -34,9 +34,13 @@ pub struct Args {
     atlas_size: usize,
     #[command(flatten)]
     knobs: crate::cmd::synth::Knobs,
-    /// JSON lines: one per curve, then a summary.
+    /// JSON lines: one per curve, then a summary (per `--max-joints` limit when several).
     #[arg(long)]
     json: bool,
+    /// Write a self-contained HTML report (per-curve table, grid of targets with the best
+    /// traced path over each, error versus maximum joint count with several `--max-joints`).
+    #[arg(long)]
+    report: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -48,12 +52,14 @@ struct CurveLine<'a> {
     joints: usize,
     seconds: f64,
     closed: bool,
+    max_joints: Option<usize>,
 }
 
 #[derive(Serialize)]
 struct SummaryLine<'a> {
     suite: &'a str,
     summary: bool,
+    max_joints: Option<usize>,
     curves: usize,
     mean_cd: f64,
     sd_cd: f64,
@@ -69,13 +75,121 @@ struct Curve {
     closed: Option<bool>,
 }
 
+/// What one sweep (one joint limit) produced.
+struct Sweep {
+    max_joints: Option<usize>,
+    rows: Vec<linksmith_viz::EvalRow>,
+    grid: Vec<linksmith_viz::EvalGridCell>,
+    mean_cd: f64,
+    mean_od: f64,
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
     let (suite_name, curves, normalised, exclude_test) = load_suite(&args, &atlas)?;
     let mut options = args.knobs.options();
     options.solutions = 1;
     options.exclude_test_split = exclude_test;
+    let mut limits: Vec<Option<usize>> = args.knobs.max_joints.iter().map(|&n| Some(n)).collect();
+    limits.sort();
+    limits.dedup();
+    if limits.is_empty() {
+        limits.push(None);
+    }
+    let sweeping = limits.len() > 1;
+    let mut sweeps = Vec::new();
+    for &limit in &limits {
+        options.max_joints = limit;
+        if sweeping && !args.json {
+            println!(
+                "max joints {}",
+                limit.map_or_else(|| "any".into(), |n| n.to_string())
+            );
+        }
+        sweeps.push(run_suite(
+            &args,
+            &atlas,
+            &suite_name,
+            &curves,
+            normalised,
+            &mut options,
+            sweeping,
+        )?);
+    }
+
+    if let Some(path) = &args.report {
+        let mut settings = crate::cmd::synth::options_settings(&options);
+        settings.retain(|(name, _)| name != "max_joints" && name != "seed" && name != "solutions");
+        settings.push(("suite".into(), args.suite.clone()));
+        settings.push(("curves".into(), curves.len().to_string()));
+        settings.push((
+            "scoring".into(),
+            if normalised {
+                "normalised by RMS radius"
+            } else {
+                "original scale"
+            }
+            .into(),
+        ));
+        settings.push(("runs per curve".into(), args.runs.max(1).to_string()));
+        settings.push(("seed".into(), args.knobs.seed.to_string()));
+        settings.push((
+            "max joints".into(),
+            limits
+                .iter()
+                .map(|l| l.map_or_else(|| "any".into(), |n| n.to_string()))
+                .collect::<Vec<_>>()
+                .join(", "),
+        ));
+        settings.push(("atlas".into(), atlas.dir().display().to_string()));
+        settings.push(("atlas size".into(), atlas.len().to_string()));
+        let error_vs_joints = sweeping.then(|| {
+            sweeps
+                .iter()
+                .filter_map(|s| {
+                    Some(linksmith_viz::JointSweepPoint {
+                        max_joints: s.max_joints?,
+                        mean_chamfer_distance: s.mean_cd,
+                        mean_ordered_distance: s.mean_od,
+                    })
+                })
+                .collect()
+        });
+        // The table lists every sweep; the grid shows the last (largest) limit.
+        let rows = sweeps.iter().flat_map(|s| s.rows.iter().cloned()).collect();
+        let grid = sweeps.last().map(|s| s.grid.clone()).unwrap_or_default();
+        let report = linksmith_viz::EvalReport {
+            suite: suite_name.clone(),
+            rows,
+            grid,
+            error_vs_joints,
+            settings,
+        };
+        let html = linksmith_viz::render_eval_report(&report);
+        crate::util::write_atomic(path, html.as_bytes())
+            .with_context(|| format!("cannot write the report {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Runs every curve once at `options.max_joints`, printing a row per curve and a summary.
+fn run_suite(
+    args: &Args,
+    atlas: &linksmith_atlas::Atlas,
+    suite_name: &str,
+    curves: &[Curve],
+    normalised: bool,
+    options: &mut linksmith_synth::SynthesisOptions,
+    sweeping: bool,
+) -> anyhow::Result<Sweep> {
+    let max_joints = options.max_joints;
+    let label = |name: &str| match (sweeping, max_joints) {
+        (true, Some(n)) => format!("{name} (≤{n} joints)"),
+        _ => name.to_string(),
+    };
     let (mut cds, mut ods, mut seconds) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut rows, mut grid) = (Vec::new(), Vec::new());
     let mut failed = 0;
     if !args.json {
         println!(
@@ -83,18 +197,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "curve", "joints", "CD", "OD", "seconds", "closed"
         );
     }
-    for curve in &curves {
+    for curve in curves {
         let started = Instant::now();
         let target =
             linksmith_synth::Target::new(&curve.name, curve.points.clone(), curve.closed, 7)?;
         let mut best: Option<linksmith_synth::Solution> = None;
         for run in 0..args.runs.max(1) {
             options.seed = args.knobs.seed + run as u64;
-            match run_synthesis(&target, &atlas, &options) {
+            match run_synthesis(&target, atlas, options) {
                 Ok(result) => {
                     let solution = result.solutions.into_iter().next();
                     if let Some(s) = solution {
-                        let better = best.as_ref().is_none_or(|b| s.cd_normalized < b.cd_normalized);
+                        let better = best
+                            .as_ref()
+                            .is_none_or(|b| s.cd_normalized < b.cd_normalized);
                         if better {
                             best = Some(s);
                         }
@@ -120,15 +236,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         cds.push(cd);
         ods.push(od);
         seconds.push(elapsed);
+        if args.report.is_some() {
+            rows.push(linksmith_viz::EvalRow {
+                curve: label(&curve.name),
+                chamfer_distance: cd,
+                ordered_distance: od,
+                joints: best.joints(),
+                seconds: elapsed,
+            });
+            let mut target_points = target.raw.clone();
+            if target.closed && target_points.len() > 1 {
+                target_points.push(target_points[0]);
+            }
+            grid.push(linksmith_viz::EvalGridCell {
+                name: label(&curve.name),
+                target: target_points,
+                best_traced: traced_path(&best.mechanism),
+            });
+        }
         if args.json {
             print_json(&CurveLine {
-                suite: &suite_name,
+                suite: suite_name,
                 curve: &curve.name,
                 cd,
                 od,
                 joints: best.joints(),
                 seconds: elapsed,
                 closed: target.closed,
+                max_joints,
             })?;
         } else {
             println!(
@@ -147,8 +282,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let median_seconds = median(&mut seconds);
     if args.json {
         print_json(&SummaryLine {
-            suite: &suite_name,
+            suite: suite_name,
             summary: true,
+            max_joints,
             curves: cds.len(),
             mean_cd,
             sd_cd,
@@ -159,13 +295,44 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })?;
     } else {
         println!(
-            "mean CD {mean_cd:.6} ± {sd_cd:.6}, mean OD {mean_od:.6} ± {sd_od:.6} over {} curves ({} {}); median {median_seconds:.2} s per curve; {failed} failed",
+            "mean CD {mean_cd:.6} ± {sd_cd:.6}, mean OD {mean_od:.6} ± {sd_od:.6} over {} curves ({} {}){}; median {median_seconds:.2} s per curve; {failed} failed",
             cds.len(),
             suite_name,
-            if normalised { "normalised by RMS radius" } else { "original scale" }
+            if normalised {
+                "normalised by RMS radius"
+            } else {
+                "original scale"
+            },
+            max_joints
+                .map(|n| format!(", at most {n} joints"))
+                .unwrap_or_default()
         );
     }
-    Ok(())
+    Ok(Sweep {
+        max_joints,
+        rows,
+        grid,
+        mean_cd,
+        mean_od,
+    })
+}
+
+/// The path of the mechanism's traced joint over its crank-angle range.
+fn traced_path(mechanism: &linksmith_mech::Mechanism) -> Vec<[f64; 2]> {
+    use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
+    let [start, end] = mechanism.crank_angle_range();
+    let angles = CrankAngles::linspace(start, end, 400);
+    let mut paths = Trajectories::default();
+    let assembly = simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    );
+    let assembled = assembly.lock().map_or(400, |lock| lock.index);
+    let mut points = paths.points(mechanism.target());
+    points.truncate(assembled.max(1));
+    points
 }
 
 fn mean_sd(values: &[f64]) -> (f64, f64) {
@@ -252,8 +419,8 @@ fn load_suite(
                 .with_context(|| format!("{}: no \"letters\" list", path.display()))?;
             for letter in letters {
                 let letter = letter.as_str().context("letters must be strings")?;
-                let points: Vec<[f64; 2]> =
-                    serde_json::from_value(value["curves"][letter].clone()).with_context(|| {
+                let points: Vec<[f64; 2]> = serde_json::from_value(value["curves"][letter].clone())
+                    .with_context(|| {
                         format!("{}: curve {letter} is not a point list", path.display())
                     })?;
                 curves.push(Curve {

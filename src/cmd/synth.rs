@@ -7,8 +7,10 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use linksmith_atlas::Atlas;
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
+use linksmith_make::{LayerOptions, Layering, layer_assignment, verify};
 use linksmith_retrieve::ExactRetriever;
 use linksmith_synth::{Event, Solution, SynthesisOptions, SynthesisResult, Target, synthesize};
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::util::{cancel_flag, print_json, write_atomic};
@@ -43,6 +45,17 @@ pub struct Args {
     /// Harmonics kept when smoothing the retrieval query (0: no smoothing).
     #[arg(long, default_value_t = 7)]
     pub harmonics: usize,
+    /// Write a self-contained HTML report of the run (target, candidates, objective
+    /// histories, animated solutions, settings and timings) to this file.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Return only solutions that can be built from flat bars in layers: solutions are
+    /// checked best first (final optimised positions) and the best buildable ones kept.
+    #[arg(long)]
+    pub manufacturable: bool,
+    /// With `--manufacturable` (implied): only solutions needing at most this many layers.
+    #[arg(long)]
+    pub max_layers: Option<usize>,
     #[command(flatten)]
     pub knobs: Knobs,
 }
@@ -55,9 +68,10 @@ pub struct Knobs {
     /// LInK reference's schedule: keep 30, 150 iterations, OD weight 0.25, plain Chamfer).
     #[arg(long, default_value = "default", value_parser = ["default", "reference"])]
     pub preset: String,
-    /// Only mechanisms with at most this many joints.
-    #[arg(long)]
-    pub max_joints: Option<usize>,
+    /// Only mechanisms with at most this many joints. `eval` accepts it several times
+    /// (`--max-joints 7 --max-joints 11`) and runs the suite once per limit.
+    #[arg(long, action = clap::ArgAction::Append)]
+    pub max_joints: Vec<usize>,
     /// Candidates taken from retrieval [default: 1500].
     #[arg(long)]
     pub retrieve: Option<usize>,
@@ -110,7 +124,7 @@ impl Knobs {
             keep: self.keep.unwrap_or(base.keep),
             stage2_iterations: self.stage2_iterations.unwrap_or(base.stage2_iterations),
             stage2_steps: self.stage2_steps.unwrap_or(base.stage2_steps),
-            max_joints: self.max_joints,
+            max_joints: self.max_joints.first().copied(),
             allow_mirror: !self.no_mirror,
             od_weight: self.od_weight.unwrap_or(base.od_weight),
             chamfer_smoothing: self.chamfer_smoothing.unwrap_or(base.chamfer_smoothing),
@@ -132,6 +146,19 @@ struct JsonSolution {
     mirrored: bool,
     /// Objective after each BFGS iteration (working frame), both stages.
     history: Vec<f64>,
+    /// Layers needed to build it (only with `--manufacturable`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    layers: Option<usize>,
+    /// Whether an independent replay confirmed the layering (only with `--manufacturable`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    layering_verified: Option<bool>,
+}
+
+/// The layering found for a kept solution (`--manufacturable`).
+#[derive(Debug, Clone)]
+struct LayerInfo {
+    layering: Layering,
+    verified: bool,
 }
 
 #[derive(Serialize)]
@@ -146,6 +173,10 @@ struct JsonOutput<'a> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.knobs.max_joints.len() <= 1,
+        "synth takes --max-joints at most once (several limits are for `linksmith eval`)"
+    );
     let raw = linksmith_curve::read_curve(&args.target)?;
     let name = args
         .target
@@ -164,8 +195,52 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(solutions) = args.solutions {
         options.solutions = solutions;
     }
+    anyhow::ensure!(options.solutions >= 1, "--solutions must be at least 1");
+    let manufacturable = args.manufacturable || args.max_layers.is_some();
+    if let Some(0) = args.max_layers {
+        anyhow::bail!("--max-layers must be at least 1");
+    }
+    let requested = options.solutions;
+    // The options as run: with --manufacturable the pipeline returns a deeper list to pick from.
+    let mut run_options = options.clone();
+    if manufacturable {
+        run_options.solutions = (4 * requested).max(20);
+    }
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
-    let result = run_synthesis(&target, &atlas, &options)?;
+    let mut result = run_synthesis(&target, &atlas, &run_options)?;
+
+    let mut layer_seconds = None;
+    let layers: Option<Vec<LayerInfo>> = if manufacturable {
+        let started = std::time::Instant::now();
+        let layer_options = LayerOptions {
+            max_layers: args.max_layers,
+            ..LayerOptions::default()
+        };
+        let (kept, checked) = pick_manufacturable(
+            std::mem::take(&mut result.solutions),
+            requested,
+            &layer_options,
+        );
+        if kept.is_empty() {
+            anyhow::bail!(
+                "no buildable solution: none of the {checked} solutions checked has a layering{}",
+                args.max_layers
+                    .map(|n| format!(" with at most {n} layer{}", if n == 1 { "" } else { "s" }))
+                    .unwrap_or_default()
+            );
+        }
+        let (solutions, infos): (Vec<Solution>, Vec<LayerInfo>) = kept.into_iter().unzip();
+        result.solutions = solutions;
+        layer_seconds = Some(started.elapsed().as_secs_f64());
+        eprintln!(
+            "layering: checked {checked} solutions, kept {} buildable ones ({:.2} s)",
+            result.solutions.len(),
+            layer_seconds.unwrap_or_default()
+        );
+        Some(infos)
+    } else {
+        None
+    };
 
     let out_dir = args
         .out
@@ -173,20 +248,51 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|| PathBuf::from("linksmith-out").join(&name));
     write_outputs(&out_dir, &target, &result)?;
 
+    if let Some(path) = &args.report {
+        let mut settings = options_settings(&options);
+        settings.push(("atlas".into(), atlas.dir().display().to_string()));
+        settings.push(("atlas size".into(), atlas.len().to_string()));
+        settings.push(("harmonics".into(), args.harmonics.to_string()));
+        settings.push(("closed".into(), target.closed.to_string()));
+        if manufacturable {
+            settings.push(("manufacturable".into(), "true".into()));
+            settings.push((
+                "max layers".into(),
+                args.max_layers
+                    .map_or_else(|| "none".into(), |n| n.to_string()),
+            ));
+            settings.push((
+                "solutions checked".into(),
+                run_options.solutions.to_string(),
+            ));
+        }
+        let report = synthesis_report(&target, &result, layers.as_deref(), settings, layer_seconds);
+        let html = linksmith_viz::render_synthesis_report(&report);
+        write_atomic(path, html.as_bytes())
+            .with_context(|| format!("cannot write the report {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+
     if args.json {
         let solutions = result
             .solutions
             .iter()
-            .map(|s| JsonSolution {
-                mechanism: s.mechanism.to_json_value(),
-                cd: s.cd,
-                od: s.od,
-                cd_normalized: s.cd_normalized,
-                od_normalized: s.od_normalized,
-                joints: s.joints(),
-                atlas_index: s.atlas_index,
-                mirrored: s.mirrored,
-                history: s.history.clone(),
+            .enumerate()
+            .map(|(rank, s)| {
+                let info = layers.as_ref().map(|l| &l[rank]);
+                JsonSolution {
+                    mechanism: s.mechanism.to_json_value(),
+                    cd: s.cd,
+                    od: s.od,
+                    cd_normalized: s.cd_normalized,
+                    od_normalized: s.od_normalized,
+                    joints: s.joints(),
+                    atlas_index: s.atlas_index,
+                    mirrored: s.mirrored,
+                    history: s.history.clone(),
+                    layers: info.map(|i| i.layering.layers),
+                    layering_verified: info.map(|i| i.verified),
+                }
             })
             .collect();
         print_json(&JsonOutput {
@@ -199,10 +305,159 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             atlas: atlas.dir().display().to_string(),
         })?;
     } else {
-        print_table(&target, &result);
+        print_table(&target, &result, layers.as_deref());
     }
     eprintln!("wrote {}", out_dir.display());
     Ok(())
+}
+
+/// The best `wanted` solutions (best first) that have a layering, with it, and how many
+/// were checked. Solutions are layered on their final optimised positions, a batch of one
+/// per thread at a time, stopping once enough are found.
+fn pick_manufacturable(
+    solutions: Vec<Solution>,
+    wanted: usize,
+    options: &LayerOptions,
+) -> (Vec<(Solution, LayerInfo)>, usize) {
+    let batch = rayon::current_num_threads().max(1);
+    let mut kept = Vec::new();
+    let mut checked = 0;
+    let mut rest = solutions.into_iter().peekable();
+    while kept.len() < wanted && rest.peek().is_some() {
+        let chunk: Vec<Solution> = rest.by_ref().take(batch).collect();
+        checked += chunk.len();
+        let layered: Vec<Option<LayerInfo>> = chunk
+            .par_iter()
+            .map(|solution| {
+                let layering = layer_assignment(&solution.mechanism, options).ok()?;
+                if options.max_layers.is_some_and(|max| layering.layers > max) {
+                    return None;
+                }
+                let verified = verify(&solution.mechanism, &layering, options.steps).is_empty();
+                Some(LayerInfo { layering, verified })
+            })
+            .collect();
+        for (solution, info) in chunk.into_iter().zip(layered) {
+            if let Some(info) = info
+                && kept.len() < wanted
+            {
+                kept.push((solution, info));
+            }
+        }
+    }
+    (kept, checked)
+}
+
+/// Synthesis options as (name, value) rows, sorted by name; nested ones (the BFGS
+/// settings) as `bfgs.name`.
+pub fn options_settings(options: &SynthesisOptions) -> Vec<(String, String)> {
+    fn flatten(prefix: &str, value: &serde_json::Value, out: &mut Vec<(String, String)>) {
+        match value {
+            serde_json::Value::Object(map) => {
+                for (key, value) in map {
+                    let name = if prefix.is_empty() {
+                        key.clone()
+                    } else {
+                        format!("{prefix}.{key}")
+                    };
+                    flatten(&name, value, out);
+                }
+            }
+            serde_json::Value::Null => out.push((prefix.to_string(), "none".into())),
+            serde_json::Value::String(text) => out.push((prefix.to_string(), text.clone())),
+            other => out.push((prefix.to_string(), other.to_string())),
+        }
+    }
+    let mut out = Vec::new();
+    if let Ok(value) = serde_json::to_value(options) {
+        flatten("", &value, &mut out);
+    }
+    out
+}
+
+/// The report of a synthesis run, in the target's own units.
+fn synthesis_report(
+    target: &Target,
+    result: &SynthesisResult,
+    layers: Option<&[LayerInfo]>,
+    settings: Vec<(String, String)>,
+    layer_seconds: Option<f64>,
+) -> linksmith_viz::SynthesisReport {
+    let to_user = &target.to_user;
+    let registered_target = closed_loop(to_user.apply_all(&target.points), target.closed);
+    let candidates = result
+        .candidates
+        .iter()
+        .map(|c| linksmith_viz::CandidateView {
+            title: format!(
+                "atlas {}{}",
+                c.atlas_index,
+                if c.mirrored { " (mirrored)" } else { "" }
+            ),
+            subtitle: Some(format!("residual {:.4}", c.residual)),
+            traced: closed_loop(to_user.apply_all(&c.traced), true),
+            registered_target: registered_target.clone(),
+        })
+        .collect();
+    let objective_history = result
+        .solutions
+        .iter()
+        .enumerate()
+        .map(|(rank, s)| {
+            (
+                format!("solution {} (atlas {})", rank + 1, s.atlas_index),
+                s.history.clone(),
+            )
+        })
+        .collect();
+    let overlay = closed_loop(target.raw.clone(), target.closed);
+    let solutions = result
+        .solutions
+        .iter()
+        .enumerate()
+        .map(|(rank, s)| linksmith_viz::SolutionView {
+            title: format!("solution {}: {} joints", rank + 1, s.joints()),
+            mechanism: s.mechanism.clone(),
+            angles: s.mechanism.crank_angle_range(),
+            chamfer_distance: s.cd,
+            ordered_distance: s.od,
+            layers: layers.map(|l| l[rank].layering.layers),
+            target_overlay: overlay.clone(),
+        })
+        .collect();
+    let t = result.timings;
+    let mut timings = vec![
+        ("retrieval".to_string(), t.retrieval_s),
+        ("stage 1".to_string(), t.stage1_s),
+        ("stage 2".to_string(), t.stage2_s),
+    ];
+    // The report sums the rows into its total; keep that equal to the pipeline's.
+    let other = t.total_s - t.retrieval_s - t.stage1_s - t.stage2_s;
+    if other > 0.0 {
+        timings.push(("other".to_string(), other));
+    }
+    if let Some(seconds) = layer_seconds {
+        timings.push(("layering".to_string(), seconds));
+    }
+    linksmith_viz::SynthesisReport {
+        title: format!("LinkSmith synthesis: {}", target.name),
+        target_raw: overlay,
+        target_smoothed: closed_loop(to_user.apply_all(&target.smoothed), target.closed),
+        candidates,
+        objective_history,
+        solutions,
+        settings,
+        timings,
+        animation_frames: 0,
+    }
+}
+
+/// `points`, with the first point repeated at the end when the curve is closed.
+fn closed_loop(mut points: Vec<[f64; 2]>, closed: bool) -> Vec<[f64; 2]> {
+    if closed && points.len() > 1 && points.first() != points.last() {
+        points.push(points[0]);
+    }
+    points
 }
 
 /// Opens `dir`, or the default atlas (building it on first use).
@@ -259,9 +514,11 @@ pub fn run_synthesis(
                 }
                 let new = ProgressBar::new(total as u64);
                 new.set_style(
-                    ProgressStyle::with_template("{spinner} {prefix:<9} [{bar:30}] {pos}/{len} ({elapsed})")
-                        .unwrap()
-                        .progress_chars("=> "),
+                    ProgressStyle::with_template(
+                        "{spinner} {prefix:<9} [{bar:30}] {pos}/{len} ({elapsed})",
+                    )
+                    .unwrap()
+                    .progress_chars("=> "),
                 );
                 new.set_prefix(name);
                 *guard = Some(new);
@@ -326,7 +583,7 @@ fn solution_svg(solution: &Solution, target: &Target) -> String {
     linksmith_viz::mechanism_svg(mechanism, &paths, &options)
 }
 
-fn print_table(target: &Target, result: &SynthesisResult) {
+fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[LayerInfo]>) {
     println!(
         "target {} ({}, {} points), scale (RMS radius) {:.6}",
         target.name,
@@ -335,13 +592,29 @@ fn print_table(target: &Target, result: &SynthesisResult) {
         target.scale
     );
     println!(
-        "{:>3}  {:>6}  {:>11}  {:>11}  {:>9}  {:>9}  {:>21}  {:>8}",
-        "#", "joints", "CD", "OD", "CD/scale", "OD/scale²", "crank range (rad)", "atlas"
+        "{:>3}  {:>6}  {:>11}  {:>11}  {:>9}  {:>9}  {:>21}  {:>8}{}",
+        "#",
+        "joints",
+        "CD",
+        "OD",
+        "CD/scale",
+        "OD/scale²",
+        "crank range (rad)",
+        "atlas",
+        if layers.is_some() { "  layers" } else { "" }
     );
     for (rank, s) in result.solutions.iter().enumerate() {
         let [a, b] = s.mechanism.crank_angle_range();
+        let layer_column = layers.map_or_else(String::new, |l| {
+            let info = &l[rank];
+            format!(
+                "  {:>6}{}",
+                info.layering.layers,
+                if info.verified { "" } else { " (unverified)" }
+            )
+        });
         println!(
-            "{:>3}  {:>6}  {:>11.5e}  {:>11.5e}  {:>9.5}  {:>9.5}  {:>10.4} {:>10.4}  {:>8}",
+            "{:>3}  {:>6}  {:>11.5e}  {:>11.5e}  {:>9.5}  {:>9.5}  {:>10.4} {:>10.4}  {:>8}{}",
             rank + 1,
             s.joints(),
             s.cd,
@@ -350,7 +623,8 @@ fn print_table(target: &Target, result: &SynthesisResult) {
             s.od_normalized,
             a,
             b,
-            s.atlas_index
+            s.atlas_index,
+            layer_column
         );
     }
     let t = result.timings;

@@ -260,7 +260,11 @@ pub fn mechanism_svg(mechanism: &Mechanism, paths: &Trajectories, options: &Draw
             Text::new(title.clone())
                 .set("x", pad * 0.3)
                 .set("y", pad * 0.7)
-                .set("font-size", pad * 0.45)
+                // Small enough that the whole title fits the picture's width.
+                .set(
+                    "font-size",
+                    (pad * 0.45).min(0.95 * w / (0.55 * title.chars().count().max(1) as f64)),
+                )
                 .set("font-family", "sans-serif")
                 .set("fill", LINK_COLOUR),
         );

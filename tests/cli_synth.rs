@@ -1,0 +1,400 @@
+//! `linksmith synth` and `linksmith eval` end to end on a tiny atlas: output contracts,
+//! re-simulation of the results, reports, manufacturable synthesis and errors.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
+use linksmith_mech::Mechanism;
+use serde_json::Value;
+
+/// Small knobs: the whole file should run in well under a minute.
+const KNOBS: &[&str] = &[
+    "--retrieve",
+    "60",
+    "--rerank",
+    "20",
+    "--keep",
+    "4",
+    "--stage2-iterations",
+    "20",
+    "--stage2-steps",
+    "400",
+];
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_linksmith"))
+}
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/synth")
+        .join(name)
+}
+
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(name)
+}
+
+/// Scratch space shared by every test of this binary (kept until the process ends).
+fn scratch() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| tempfile::tempdir().unwrap()).path()
+}
+
+/// A 3000-mechanism atlas of 5 to 10 joints, generated once per test binary.
+fn atlas() -> &'static Path {
+    static ATLAS: OnceLock<PathBuf> = OnceLock::new();
+    ATLAS.get_or_init(|| {
+        let dir = scratch().join("atlas");
+        let output = bin()
+            .args([
+                "atlas", "generate", "--count", "3000", "--joints", "5..10", "--out",
+            ])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "atlas generation failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        dir
+    })
+}
+
+fn run_ok(command: &mut Command) -> Output {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "command failed ({}): {}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+fn synth(target: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut command = bin();
+    command
+        .arg("synth")
+        .arg("--target")
+        .arg(target)
+        .arg("--atlas")
+        .arg(atlas())
+        .arg("--out")
+        .arg(out)
+        .args(KNOBS)
+        .args(extra);
+    command
+}
+
+struct HeartRun {
+    json: Value,
+    out: PathBuf,
+    report: PathBuf,
+}
+
+/// One `synth --json --report` run on the heart, shared by the tests that inspect it.
+fn heart() -> &'static HeartRun {
+    static RUN: OnceLock<HeartRun> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let out = scratch().join("heart-out");
+        let report = scratch().join("heart-report.html");
+        let report_arg = report.to_str().unwrap().to_string();
+        let output = run_ok(&mut synth(
+            &example("heart.csv"),
+            &out,
+            &["--json", "--solutions", "2", "--report", &report_arg],
+        ));
+        let json: Value = serde_json::from_slice(&output.stdout).expect("stdout is one JSON");
+        HeartRun { json, out, report }
+    })
+}
+
+fn solutions(json: &Value) -> &Vec<Value> {
+    json["solutions"].as_array().expect("a solutions list")
+}
+
+fn crank_range(mechanism: &Value) -> [f64; 2] {
+    let range = mechanism["crank_angle_range"]
+        .as_array()
+        .expect("crank_angle_range is a list");
+    assert_eq!(range.len(), 2);
+    [range[0].as_f64().unwrap(), range[1].as_f64().unwrap()]
+}
+
+/// Asserts the mechanism assembles at 2000 crank angles over its range.
+fn assert_runs_without_locking(mechanism: &Mechanism, what: &str) {
+    let [a, b] = mechanism.crank_angle_range();
+    let angles = CrankAngles::linspace(a, b, 2000);
+    let mut paths = Trajectories::default();
+    let assembly = simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    );
+    assert!(assembly.is_full(), "{what} locks over [{a}, {b}]");
+}
+
+#[test]
+fn synth_json_contract() {
+    let json = &heart().json;
+    let list = solutions(json);
+    assert!(
+        !list.is_empty() && list.len() <= 2,
+        "{} solutions",
+        list.len()
+    );
+    for s in list {
+        let [a, b] = crank_range(&s["mechanism"]);
+        assert!(a.is_finite() && b.is_finite() && b > a);
+        for key in ["cd", "od", "cd_normalized", "od_normalized"] {
+            let v = s[key].as_f64().unwrap_or_else(|| panic!("{key} missing"));
+            assert!(v.is_finite() && v >= 0.0, "{key} = {v}");
+        }
+        let joints = s["joints"].as_u64().expect("joints");
+        assert!((5..=10).contains(&joints), "{joints} joints");
+        assert!(
+            s.get("layers").is_none(),
+            "layers only with --manufacturable"
+        );
+    }
+    for key in ["retrieval_s", "stage1_s", "stage2_s", "total_s"] {
+        let v = json["timings"][key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("timings.{key} missing"));
+        assert!(v >= 0.0);
+    }
+}
+
+#[test]
+fn synth_solutions_resimulate_without_locking() {
+    let run = heart();
+    for (rank, s) in solutions(&run.json).iter().enumerate() {
+        let mechanism = Mechanism::from_json_str(&s["mechanism"].to_string(), "stdout").unwrap();
+        assert_runs_without_locking(&mechanism, &format!("solution {}", rank + 1));
+        // The written file is the same mechanism.
+        let file = run.out.join(format!("solution-{}.json", rank + 1));
+        let written = Mechanism::from_path(&file).unwrap();
+        assert_eq!(written.joint_count(), mechanism.joint_count());
+        assert_runs_without_locking(&written, &file.display().to_string());
+    }
+}
+
+#[test]
+fn synth_writes_svgs() {
+    let run = heart();
+    for rank in 1..=solutions(&run.json).len() {
+        let svg = std::fs::read_to_string(run.out.join(format!("solution-{rank}.svg"))).unwrap();
+        assert!(svg.contains("<svg"), "solution-{rank}.svg is not SVG");
+    }
+}
+
+#[test]
+fn synth_report_is_self_contained() {
+    let html = std::fs::read_to_string(&heart().report).unwrap();
+    assert!(
+        html.contains("<html") || html.contains("<!DOCTYPE"),
+        "not HTML"
+    );
+    for id in [
+        "target",
+        "candidates",
+        "objective",
+        "solutions",
+        "settings",
+        "timings",
+    ] {
+        assert!(html.contains(&format!("id=\"{id}\"")), "no section {id}");
+    }
+    let stripped = html.replace("http://www.w3.org/2000/svg", "");
+    assert!(
+        !stripped.contains("http://") && !stripped.contains("https://"),
+        "the report refers to the network"
+    );
+}
+
+#[test]
+fn synth_manufacturable_reports_layers() {
+    let out = scratch().join("manufacturable-out");
+    let output = run_ok(&mut synth(
+        &example("heart.csv"),
+        &out,
+        &["--json", "--solutions", "2", "--manufacturable"],
+    ));
+    let json: Value = serde_json::from_slice(&output.stdout).unwrap();
+    let list = solutions(&json);
+    assert!(!list.is_empty() && list.len() <= 2);
+    for s in list {
+        let layers = s["layers"].as_u64().expect("layers per solution");
+        assert!(layers >= 1);
+        assert!(s["layering_verified"].is_boolean());
+        let mechanism = Mechanism::from_json_str(&s["mechanism"].to_string(), "stdout").unwrap();
+        assert_runs_without_locking(&mechanism, "manufacturable solution");
+    }
+}
+
+#[test]
+fn synth_open_target_has_partial_crank_range() {
+    let out = scratch().join("arc-out");
+    let output = run_ok(&mut synth(
+        &data("arc.csv"),
+        &out,
+        &["--json", "--solutions", "1", "--open"],
+    ));
+    let json: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(json["closed"], Value::Bool(false));
+    let list = solutions(&json);
+    assert!(!list.is_empty());
+    for s in list {
+        let [a, b] = crank_range(&s["mechanism"]);
+        assert!(
+            b > a && b - a < 2.0 * std::f64::consts::PI,
+            "range [{a}, {b}]"
+        );
+    }
+}
+
+#[test]
+fn synth_rejects_bad_targets() {
+    for (file, words) in [
+        ("one_point.csv", &["point"][..]),
+        ("nan.csv", &["nan", "finite", "number"][..]),
+    ] {
+        let out = scratch().join(format!("bad-{file}"));
+        let output = synth(&data(file), &out, &[]).output().unwrap();
+        assert_eq!(output.status.code(), Some(1), "{file}");
+        let stderr = String::from_utf8_lossy(&output.stderr).to_lowercase();
+        assert!(
+            words.iter().any(|w| stderr.contains(w)),
+            "{file}: unclear message {stderr:?}"
+        );
+        assert!(!stderr.contains("panicked"), "{file}: {stderr}");
+    }
+}
+
+#[test]
+fn synth_takes_one_max_joints() {
+    let out = scratch().join("two-limits");
+    let output = synth(
+        &example("heart.csv"),
+        &out,
+        &["--max-joints", "6", "--max-joints", "8"],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--max-joints"));
+}
+
+fn eval(extra: &[&str]) -> Command {
+    let mut command = bin();
+    command
+        .arg("eval")
+        .arg("--suite")
+        .arg(data("suite"))
+        .arg("--atlas")
+        .arg(atlas())
+        .args(KNOBS)
+        .args(extra);
+    command
+}
+
+fn json_lines(output: &Output) -> Vec<Value> {
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect()
+}
+
+#[test]
+fn eval_suite_json_lines() {
+    let output = run_ok(&mut eval(&["--json"]));
+    let lines = json_lines(&output);
+    assert_eq!(lines.len(), 3, "two curves and a summary: {lines:?}");
+    let mut curves: Vec<&str> = lines[..2]
+        .iter()
+        .map(|l| l["curve"].as_str().unwrap())
+        .collect();
+    curves.sort();
+    assert_eq!(curves, ["ellipse", "rounded_square"]);
+    for line in &lines[..2] {
+        assert_eq!(line["suite"], "suite");
+        assert!(line["cd"].as_f64().unwrap().is_finite());
+        assert!(line["od"].as_f64().unwrap().is_finite());
+    }
+    let summary = &lines[2];
+    for key in [
+        "suite",
+        "summary",
+        "mean_cd",
+        "sd_cd",
+        "mean_od",
+        "sd_od",
+        "median_seconds",
+    ] {
+        assert!(summary.get(key).is_some(), "summary has no {key}");
+    }
+    assert_eq!(summary["summary"], Value::Bool(true));
+    assert_eq!(summary["curves"], 2);
+}
+
+#[test]
+fn eval_joint_sweep_and_report() {
+    let report = scratch().join("eval-report.html");
+    let report_arg = report.to_str().unwrap().to_string();
+    let output = run_ok(&mut eval(&[
+        "--json",
+        "--limit",
+        "1",
+        "--max-joints",
+        "6",
+        "--max-joints",
+        "10",
+        "--report",
+        &report_arg,
+    ]));
+    let lines = json_lines(&output);
+    assert_eq!(
+        lines.len(),
+        4,
+        "one curve and a summary per limit: {lines:?}"
+    );
+    let limits: Vec<u64> = lines
+        .iter()
+        .map(|l| l["max_joints"].as_u64().expect("max_joints per line"))
+        .collect();
+    assert_eq!(limits, [6, 6, 10, 10]);
+    for line in &lines[..2] {
+        if line.get("summary").is_none() {
+            assert!(line["joints"].as_u64().unwrap() <= 6);
+        }
+    }
+    let html = std::fs::read_to_string(&report).unwrap();
+    for id in ["results", "grid", "joints", "settings"] {
+        assert!(html.contains(&format!("id=\"{id}\"")), "no section {id}");
+    }
+    let stripped = html.replace("http://www.w3.org/2000/svg", "");
+    assert!(!stripped.contains("http://") && !stripped.contains("https://"));
+}
+
+#[test]
+fn synth_max_layers_implies_manufacturable_and_fails_clearly() {
+    // Every linkage needs at least two layers, so a limit of one is never buildable.
+    let out = scratch().join("one-layer");
+    let output = synth(&example("heart.csv"), &out, &["--max-layers", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("solutions checked") && stderr.contains("at most 1 layer"),
+        "{stderr}"
+    );
+}
