@@ -68,6 +68,7 @@ pub fn mechanism_svg(mechanism: &Mechanism, paths: &Trajectories, options: &Draw
     };
     for joint in 0..n {
         grow(mechanism.positions()[joint]);
+        grow(position(joint));
         if options.all_paths || joint == mechanism.target() {
             for t in 0..paths.steps() {
                 grow(paths.point(joint, t));
