@@ -399,7 +399,7 @@ pub fn synthesize(
     // Final check at 2000 angles in the user's units.
     let mut solutions: Vec<(f64, Solution)> = seeds
         .par_iter()
-        .filter_map(|seed| finish(seed, target))
+        .filter_map(|seed| finish(seed, target, options.od_weight))
         .collect();
     let verified = solutions.len();
     if std::env::var_os("LINKSMITH_DEBUG").is_some() {
@@ -615,7 +615,7 @@ fn initial_range(mechanism: &Mechanism, linkage: &Linkage, target: &Target) -> O
     (end - start <= TAU).then_some([start, end])
 }
 
-fn finish(seed: &Seed, target: &Target) -> Option<(f64, Solution)> {
+fn finish(seed: &Seed, target: &Target, od_weight: f64) -> Option<(f64, Solution)> {
     if !seed.state.value.is_finite() {
         return None;
     }
@@ -642,11 +642,13 @@ fn finish(seed: &Seed, target: &Target) -> Option<(f64, Solution)> {
     let score = score(&mechanism, &target.raw, target.closed)?;
     let cd_normalized = score.cd / target.scale;
     let od_normalized = score.od / (target.scale * target.scale);
-    // Rank by the refined objective (at 2000 crank samples, free of sampling floors), not by
+    // Rank by a floor-free Chamfer distance (point to polyline) plus the weighted OD, not by
     // the reported CD, whose floor of about half a point spacing would make near-exact
     // solutions tie at random.
+    let shape = crate::score::shape_error(&mechanism, &target.raw, target.closed)? / target.scale;
+    let rank = shape + od_weight * od_normalized / TAU;
     Some((
-        seed.state.value,
+        rank,
         Solution {
             mechanism,
             cd: score.cd,

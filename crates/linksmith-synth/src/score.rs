@@ -20,6 +20,31 @@ pub struct Score {
     pub od: f64,
 }
 
+/// Floor-free Chamfer distance of `mechanism`'s path against `target`, in the target's units:
+/// both resampled to [`CHECK_STEPS`] equidistant points, every tenth point against the other
+/// curve's polyline. Unlike the reported CD (point to point), two samplings of one curve give
+/// zero here, so it can rank near-exact solutions. `None` if the mechanism locks.
+pub fn shape_error(mechanism: &Mechanism, target: &[[f64; 2]], closed: bool) -> Option<f64> {
+    let [start, end] = mechanism.crank_angle_range();
+    let angles = CrankAngles::linspace(start, end, CHECK_STEPS);
+    let mut paths = Trajectories::default();
+    if !simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    )
+    .is_full()
+    {
+        return None;
+    }
+    let path = resample(&paths.points(mechanism.target()), CHECK_STEPS, closed);
+    let target = resample(target, CHECK_STEPS, closed);
+    Some(crate::objective::polyline_chamfer(
+        &target, &path, 10, closed, 0.0, None,
+    ))
+}
+
 /// Scores `mechanism` (its `crank_angle_range`) against `target`; `None` if it locks at any
 /// of the check angles.
 pub fn score(mechanism: &Mechanism, target: &[[f64; 2]], closed: bool) -> Option<Score> {
