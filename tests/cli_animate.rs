@@ -1,22 +1,10 @@
 //! `linksmith animate` end to end: SVG, GIF and PNG output, and a bad extension.
 
+mod common;
+
+use common::{example, linksmith};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn linksmith(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_linksmith"))
-        .args(args)
-        .output()
-        .expect("the linksmith binary runs")
-}
-
-fn example(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("examples")
-        .join(name)
-        .display()
-        .to_string()
-}
 
 fn run_ok(args: &[&str]) {
     let output = linksmith(args);

@@ -1,14 +1,11 @@
 //! `linksmith atlas` end to end: generate, info, sample, import-links, and bad inputs.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn linksmith(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_linksmith"))
-        .args(args)
-        .output()
-        .expect("the linksmith binary runs")
-}
+use common::linksmith;
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 fn ok(output: &Output) -> String {
     assert!(

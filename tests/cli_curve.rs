@@ -1,8 +1,11 @@
 //! The `compare`, `curve info` and `bench metrics` subcommands, run as the built binary on
 //! the hand-made fixtures in `tests/data/curves/`.
 
+mod common;
+
+use common::linksmith;
+
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
@@ -10,13 +13,6 @@ fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/curves")
         .join(name)
-}
-
-fn linksmith(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_linksmith"))
-        .args(args)
-        .output()
-        .expect("run linksmith")
 }
 
 fn path(name: &str) -> String {

@@ -1,26 +1,14 @@
 //! `linksmith layers` and `linksmith build` end to end: output contracts and errors.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn linksmith(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_linksmith"))
-        .args(args)
-        .output()
-        .expect("the linksmith binary runs")
-}
+use common::{example, linksmith};
+
+use std::path::Path;
 
 fn data(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/make")
-        .join(name)
-        .display()
-        .to_string()
-}
-
-fn example(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("examples")
         .join(name)
         .display()
         .to_string()

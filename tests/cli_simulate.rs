@@ -1,14 +1,10 @@
 //! `linksmith simulate` end to end: output contracts and error reporting.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn linksmith(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_linksmith"))
-        .args(args)
-        .output()
-        .expect("the linksmith binary runs")
-}
+use common::{example, linksmith};
+
+use std::path::PathBuf;
 
 fn data(name: &str) -> String {
     let path: PathBuf = [
@@ -21,14 +17,6 @@ fn data(name: &str) -> String {
     .iter()
     .collect();
     path.display().to_string()
-}
-
-fn example(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("examples")
-        .join(name)
-        .display()
-        .to_string()
 }
 
 #[test]

@@ -334,19 +334,6 @@ impl ArcResampler {
     /// Resamples `path` into `out` (its length is the point count). False when the path
     /// has no length.
     pub fn forward(&mut self, path: &[[f64; 2]], closed: bool, out: &mut [[f64; 2]]) -> bool {
-        self.forward_with_offset(path, closed, 0.0, out)
-    }
-
-    /// Like [`Self::forward`], for a closed loop starting `offset` point spacings along it
-    /// (point `j` at arc position `(j + offset) L / M`, wrapped); `offset` is ignored for open
-    /// paths.
-    pub fn forward_with_offset(
-        &mut self,
-        path: &[[f64; 2]],
-        closed: bool,
-        offset: f64,
-        out: &mut [[f64; 2]],
-    ) -> bool {
         let t = path.len();
         let segments = if closed { t } else { t.saturating_sub(1) };
         if segments == 0 || out.is_empty() {
@@ -369,7 +356,7 @@ impl ArcResampler {
         self.picks.clear();
         for (j, slot) in out.iter_mut().enumerate() {
             let fraction = if closed {
-                ((j as f64 + offset) / m as f64).rem_euclid(1.0)
+                j as f64 / m as f64
             } else {
                 j as f64 / (m - 1).max(1) as f64
             };
@@ -390,18 +377,15 @@ impl ArcResampler {
     }
 
     /// Adds `d(loss)/d(path)` to `path_gradient`, given `d(loss)/d(out)` of the last
-    /// [`Self::forward_with_offset`] on the same `path`; returns `d(loss)/d(offset)`.
+    /// [`Self::forward`] on the same `path`.
     pub fn backward(
         &mut self,
         path: &[[f64; 2]],
         out_gradient: &[[f64; 2]],
         path_gradient: &mut [[f64; 2]],
-    ) -> f64 {
+    ) {
         let t = path.len();
         let segments = self.lengths.len();
-        let total = self.cumulative[segments];
-        let points = out_gradient.len() as f64;
-        let mut offset_adjoint = 0.0;
         self.length_adjoint.clear();
         self.length_adjoint.resize(segments, 0.0);
         self.start_adjoint.clear();
@@ -418,8 +402,6 @@ impl ArcResampler {
             if l > 0.0 && w > 0.0 && w < 1.0 {
                 let w_bar = g[0] * (b[0] - a[0]) + g[1] * (b[1] - a[1]);
                 total_adjoint += w_bar * fraction / l;
-                // u = (j + offset) L / M: du/d(offset) = L / M.
-                offset_adjoint += w_bar * total / points / l;
                 self.start_adjoint[k] -= w_bar / l;
                 self.length_adjoint[k] -= w_bar * w / l;
             }
@@ -446,7 +428,6 @@ impl ArcResampler {
             path_gradient[ia][0] -= bar * e[0];
             path_gradient[ia][1] -= bar * e[1];
         }
-        offset_adjoint
     }
 }
 
@@ -575,65 +556,6 @@ pub fn polyline_chamfer(
         }
     }
     sum_a / na + sum_b / nb
-}
-
-/// Chamfer distance `mean_a min_b |a - b| + mean_b min_a |a - b|`, with the gradient with
-/// respect to `b` accumulated into `gradient_b`. Brute force over all pairs: for the sizes
-/// used here (200 target points, at most a few thousand path samples) one pass over the
-/// pair matrix with a vectorised inner loop beats building a spatial index per evaluation.
-pub fn chamfer_with_gradient(
-    a: &[[f64; 2]],
-    b: &[[f64; 2]],
-    gradient_b: Option<&mut [[f64; 2]]>,
-    nearest_a: &mut Vec<(f64, usize)>,
-) -> f64 {
-    let (na, nb) = (a.len(), b.len());
-    nearest_a.clear();
-    nearest_a.resize(nb, (f64::INFINITY, 0));
-    let mut sum_a = 0.0;
-    let mut best_for_a = vec![0usize; if gradient_b.is_some() { na } else { 0 }];
-    for (ia, pa) in a.iter().enumerate() {
-        let mut best = f64::INFINITY;
-        let mut best_index = 0;
-        for (ib, pb) in b.iter().enumerate() {
-            let dx = pa[0] - pb[0];
-            let dy = pa[1] - pb[1];
-            let d2 = dx * dx + dy * dy;
-            if d2 < best {
-                best = d2;
-                best_index = ib;
-            }
-            let slot = &mut nearest_a[ib];
-            if d2 < slot.0 {
-                *slot = (d2, ia);
-            }
-        }
-        sum_a += best.sqrt();
-        if let Some(entry) = best_for_a.get_mut(ia) {
-            *entry = best_index;
-        }
-    }
-    let sum_b: f64 = nearest_a.iter().map(|(d2, _)| d2.sqrt()).sum();
-    if let Some(gradient) = gradient_b {
-        for (ia, &ib) in best_for_a.iter().enumerate() {
-            let (pa, pb) = (a[ia], b[ib]);
-            let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
-            let d = dx.hypot(dy);
-            if d > 0.0 {
-                gradient[ib][0] += dx / d / na as f64;
-                gradient[ib][1] += dy / d / na as f64;
-            }
-        }
-        for (ib, &(d2, ia)) in nearest_a.iter().enumerate() {
-            let d = d2.sqrt();
-            if d > 0.0 {
-                let (pa, pb) = (a[ia], b[ib]);
-                gradient[ib][0] += (pb[0] - pa[0]) / d / nb as f64;
-                gradient[ib][1] += (pb[1] - pa[1]) / d / nb as f64;
-            }
-        }
-    }
-    sum_a / na as f64 + sum_b / nb as f64
 }
 
 /// Ends-matched ordered distance (raw) of an open target against an equally long path
@@ -771,8 +693,7 @@ mod tests {
                 .collect()
         };
         let (a, b) = (circle(200, 0.0), circle(200, 0.5));
-        let mut nearest = Vec::new();
-        let pointwise = chamfer_with_gradient(&a, &b, None, &mut nearest);
+        let pointwise = linksmith_curve::chamfer_distance_brute_force(&a, &b);
         let polyline = polyline_chamfer(&a, &b, 1, true, 0.0, None);
         assert!(pointwise > 0.01, "{pointwise}");
         assert!(polyline < 1e-3, "{polyline}");
@@ -862,19 +783,5 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn chamfer_matches_the_curve_crate() {
-        let a: Vec<[f64; 2]> = (0..37)
-            .map(|i| [(i as f64 * 0.3).cos(), (i as f64 * 0.5).sin()])
-            .collect();
-        let b: Vec<[f64; 2]> = (0..53)
-            .map(|i| [(i as f64 * 0.2).sin(), (i as f64 * 0.1).cos() * 0.7])
-            .collect();
-        let mut nearest = Vec::new();
-        let ours = chamfer_with_gradient(&a, &b, None, &mut nearest);
-        let reference = linksmith_curve::chamfer_distance_brute_force(&a, &b);
-        assert!((ours - reference).abs() < 1e-12);
     }
 }

@@ -236,16 +236,11 @@ pub fn synthesize(
     let mut ranked: Vec<(f64, usize, linksmith_curve::Registration)> = retrieved
         .par_iter()
         .filter_map(|candidate| {
-            let curve: Vec<[f64; 2]> = atlas
-                .curve(candidate.atlas_index)
-                .iter()
-                .map(|p| [f64::from(p[0]), f64::from(p[1])])
-                .collect();
-            let curve = if curve.len() == target.registration_query.len() {
-                curve
-            } else {
-                resample(&curve, target.registration_query.len(), true)
-            };
+            let curve = atlas_curve(
+                atlas,
+                candidate.atlas_index,
+                target.registration_query.len(),
+            );
             let registration = register(
                 &target.registration_query,
                 &curve,
@@ -265,11 +260,7 @@ pub fn synthesize(
     let mut ranked: Vec<(f64, usize, linksmith_curve::Registration)> = ranked
         .into_par_iter()
         .map(|(residual, index, registration)| {
-            let curve: Vec<[f64; 2]> = atlas
-                .curve(index)
-                .iter()
-                .map(|p| [f64::from(p[0]), f64::from(p[1])])
-                .collect();
+            let curve = atlas_curve(atlas, index, target.registration_query.len());
             refine_offset(&target.registration_query, &curve, options.allow_mirror)
                 .filter(|refined| refined.residual < residual)
                 .map_or((residual, index, registration), |refined| {
@@ -356,17 +347,6 @@ pub fn synthesize(
         cancel,
     );
     check_cancel()?;
-    if std::env::var_os("LINKSMITH_DEBUG").is_some() {
-        for seed in &seeds {
-            eprintln!(
-                "stage1 {} value {} status {:?} history {:?}",
-                seed.atlas_index,
-                seed.state.value,
-                seed.state.status,
-                &seed.state.history[..seed.state.history.len().min(3)]
-            );
-        }
-    }
     seeds.retain(|s| s.state.value.is_finite());
     let stage1_count = seeds.len();
     seeds.sort_by(|a, b| {
@@ -402,17 +382,6 @@ pub fn synthesize(
         .filter_map(|seed| finish(seed, target, options.od_weight))
         .collect();
     let verified = solutions.len();
-    if std::env::var_os("LINKSMITH_DEBUG").is_some() {
-        for seed in &seeds {
-            eprintln!(
-                "seed {} value {} status {:?} history {:?}",
-                seed.atlas_index,
-                seed.state.value,
-                seed.state.status,
-                &seed.state.history[..seed.state.history.len().min(3)]
-            );
-        }
-    }
     solutions.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.atlas_index.cmp(&b.1.atlas_index))
@@ -508,6 +477,21 @@ fn refine_all(
             },
         )
         .collect()
+}
+
+/// Atlas curve `index` in f64, at `points` points (resampled only if the atlas stores
+/// another count).
+fn atlas_curve(atlas: &Atlas, index: usize, points: usize) -> Vec<[f64; 2]> {
+    let curve: Vec<[f64; 2]> = atlas
+        .curve(index)
+        .iter()
+        .map(|p| [f64::from(p[0]), f64::from(p[1])])
+        .collect();
+    if curve.len() == points {
+        curve
+    } else {
+        resample(&curve, points, true)
+    }
 }
 
 /// The registration of `query` onto `curve` (closed, equidistant) resampled from a
@@ -645,8 +629,7 @@ fn finish(seed: &Seed, target: &Target, od_weight: f64) -> Option<(f64, Solution
     // Rank by a floor-free Chamfer distance (point to polyline) plus the weighted OD, not by
     // the reported CD, whose floor of about half a point spacing would make near-exact
     // solutions tie at random.
-    let shape = crate::score::shape_error(&mechanism, &target.raw, target.closed)? / target.scale;
-    let rank = shape + od_weight * od_normalized / TAU;
+    let rank = score.shape / target.scale + od_weight * od_normalized / TAU;
     Some((
         rank,
         Solution {

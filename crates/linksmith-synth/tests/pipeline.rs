@@ -30,6 +30,19 @@ fn atlas() -> &'static Atlas {
         .1
 }
 
+/// Synthesis on the test atlas with [`small_options`].
+fn run(target: &Target) -> linksmith_synth::SynthesisResult {
+    synthesize(
+        target,
+        atlas(),
+        &ExactRetriever::default(),
+        &small_options(),
+        &|_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap()
+}
+
 fn small_options() -> SynthesisOptions {
     SynthesisOptions {
         retrieve: 60,
@@ -102,15 +115,7 @@ fn a_known_atlas_path_is_recovered() {
     points.pop(); // the last point repeats the first
     let target = Target::new("known", points, None, 7).unwrap();
     assert!(target.closed);
-    let result = synthesize(
-        &target,
-        atlas(),
-        &ExactRetriever::default(),
-        &small_options(),
-        &|_| {},
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let result = run(&target);
     let best = &result.solutions[0];
     eprintln!(
         "{:?}",
@@ -156,15 +161,7 @@ fn an_open_stroke_is_matched_with_a_crank_range() {
     let index = 40;
     let points = traced(index, 0.5, 2.6, 150, moved());
     let target = Target::new("stroke", points, Some(false), 7).unwrap();
-    let result = synthesize(
-        &target,
-        atlas(),
-        &ExactRetriever::default(),
-        &small_options(),
-        &|_| {},
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let result = run(&target);
     let best = &result.solutions[0];
     let [a, b] = best.mechanism.crank_angle_range();
     assert!(b > a && b - a < TAU, "range [{a}, {b}]");
@@ -186,15 +183,7 @@ fn refinement_decreases_the_objective() {
         7,
     )
     .unwrap();
-    let result = synthesize(
-        &target,
-        atlas(),
-        &ExactRetriever::default(),
-        &small_options(),
-        &|_| {},
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let result = run(&target);
     for solution in &result.solutions {
         let history = &solution.history;
         assert!(history.len() > 2);
@@ -214,17 +203,7 @@ fn same_result_whatever_the_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| {
-            synthesize(
-                &target,
-                atlas(),
-                &ExactRetriever::default(),
-                &small_options(),
-                &|_| {},
-                &AtomicBool::new(false),
-            )
-            .unwrap()
-        })
+        pool.install(|| run(&target))
     };
     let (one, two) = (run(1), run(2));
     assert_eq!(one.solutions.len(), two.solutions.len());
