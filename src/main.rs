@@ -5,8 +5,12 @@
 
 use clap::{Parser, Subcommand};
 
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod bench;
 mod cmd;
+mod learned;
 mod util;
 
 /// Design planar one-degree-of-freedom linkages that trace a target path.
@@ -40,6 +44,10 @@ enum Command {
     Build(cmd::build::Args),
     /// Animate a mechanism (SVG, GIF or PNG).
     Animate(cmd::animate::Args),
+    /// Train the learned retrieval model (contrastive, GHop) on an atlas.
+    Train(cmd::train::Args),
+    /// Precompute the learned model's embedding index of an atlas.
+    Index(cmd::index::Args),
     /// Run a benchmark and print its figures (JSON lines with --json).
     Bench(bench::Args),
 }
@@ -64,6 +72,8 @@ fn main() {
         Command::Layers(args) => cmd::layers::run(args),
         Command::Build(args) => cmd::build::run(args),
         Command::Animate(args) => cmd::animate::run(args),
+        Command::Train(args) => cmd::train::run(args),
+        Command::Index(args) => cmd::index::run(args),
         Command::Bench(args) => bench::run(args),
     };
     if let Err(error) = result {

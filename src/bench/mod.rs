@@ -5,6 +5,7 @@ use serde::Serialize;
 
 mod atlas;
 mod metrics;
+mod retrieval;
 mod simulate;
 
 #[derive(clap::Args)]
@@ -18,6 +19,18 @@ pub struct Args {
     /// Shorter runs (fewer repetitions), for smoke tests.
     #[arg(long)]
     quick: bool,
+    /// retrieval: atlas for the index build and recall figures (default: the default atlas).
+    #[arg(long)]
+    atlas: Option<std::path::PathBuf>,
+    /// retrieval: model directory (default: the built-in model).
+    #[arg(long)]
+    model: Option<std::path::PathBuf>,
+    /// retrieval: what the learned index embeds (mechanism or curve).
+    #[arg(long, default_value = "mechanism")]
+    source: linksmith_learn::IndexSource,
+    /// retrieval: atlas test-subset curves for the recall figures.
+    #[arg(long, default_value_t = 100)]
+    test_curves: usize,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -28,6 +41,8 @@ enum BenchName {
     Metrics,
     /// Atlas generation: valid mechanisms per second.
     Atlas,
+    /// Learned retrieval: query latency (1M, 10M), index build time, recall vs exact.
+    Retrieval,
 }
 
 /// One benchmark figure. `parameters` are flattened into the JSON line.
@@ -75,5 +90,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         BenchName::Simulate => simulate::run(&reporter, args.quick),
         BenchName::Metrics => metrics::run(&reporter, args.quick),
         BenchName::Atlas => atlas::run(&reporter, args.quick),
+        BenchName::Retrieval => retrieval::run(
+            &reporter,
+            &retrieval::RetrievalBench {
+                atlas: args.atlas.as_deref(),
+                model: args.model.as_deref(),
+                source: args.source,
+                test_curves: args.test_curves,
+                quick: args.quick,
+            },
+        ),
     }
 }

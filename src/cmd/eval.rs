@@ -53,6 +53,7 @@ struct CurveLine<'a> {
     seconds: f64,
     closed: bool,
     max_joints: Option<usize>,
+    retriever: String,
 }
 
 #[derive(Serialize)]
@@ -97,6 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         limits.push(None);
     }
     let sweeping = limits.len() > 1;
+    let retrievers = args.knobs.retrievers(args.atlas.is_none());
     let mut sweeps = Vec::new();
     for &limit in &limits {
         options.max_joints = limit;
@@ -108,7 +110,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         sweeps.push(run_suite(
             &args,
-            &atlas,
+            Search {
+                atlas: &atlas,
+                retrievers: &retrievers,
+            },
             &suite_name,
             &curves,
             normalised,
@@ -173,16 +178,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Where candidates come from.
+struct Search<'a> {
+    atlas: &'a linksmith_atlas::Atlas,
+    retrievers: &'a crate::learned::Retrievers,
+}
+
 /// Runs every curve once at `options.max_joints`, printing a row per curve and a summary.
 fn run_suite(
     args: &Args,
-    atlas: &linksmith_atlas::Atlas,
+    search: Search<'_>,
     suite_name: &str,
     curves: &[Curve],
     normalised: bool,
     options: &mut linksmith_synth::SynthesisOptions,
     sweeping: bool,
 ) -> anyhow::Result<Sweep> {
+    let Search { atlas, retrievers } = search;
     let max_joints = options.max_joints;
     let label = |name: &str| match (sweeping, max_joints) {
         (true, Some(n)) => format!("{name} (≤{n} joints)"),
@@ -204,7 +216,7 @@ fn run_suite(
         let mut best: Option<linksmith_synth::Solution> = None;
         for run in 0..args.runs.max(1) {
             options.seed = args.knobs.seed + run as u64;
-            match run_synthesis(&target, atlas, options) {
+            match run_synthesis(&target, atlas, retrievers, options) {
                 Ok(result) => {
                     let solution = result.solutions.into_iter().next();
                     if let Some(s) = solution {
@@ -264,6 +276,10 @@ fn run_suite(
                 seconds: elapsed,
                 closed: target.closed,
                 max_joints,
+                retriever: retrievers
+                    .for_target(atlas, target.closed)?
+                    .name()
+                    .to_string(),
             })?;
         } else {
             println!(

@@ -6,6 +6,8 @@ pub mod build;
 pub mod compare;
 pub mod curve;
 pub mod eval;
+pub mod index;
 pub mod layers;
 pub mod simulate;
 pub mod synth;
+pub mod train;

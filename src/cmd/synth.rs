@@ -8,7 +8,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use linksmith_atlas::Atlas;
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 use linksmith_make::{LayerOptions, Layering, layer_assignment, verify};
-use linksmith_retrieve::ExactRetriever;
 use linksmith_synth::{Event, Solution, SynthesisOptions, SynthesisResult, Target, synthesize};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -102,6 +101,18 @@ pub struct Knobs {
     /// Do not use mirror images of atlas mechanisms.
     #[arg(long)]
     pub no_mirror: bool,
+    /// Retrieval: `exact` (FFT ordered distance over the whole atlas), `learned` (the
+    /// contrastive model's embedding index) or `auto` (exact for closed targets, learned
+    /// for open ones).
+    #[arg(long, default_value = "auto")]
+    pub retriever: crate::learned::Mode,
+    /// Model directory for the learned retriever (default: the model built into linksmith).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Embedding index of the learned retriever (default: inside the atlas directory, built
+    /// on first use for the default atlas; `linksmith index` builds one for another atlas).
+    #[arg(long)]
+    pub index: Option<PathBuf>,
     /// 0: start from the retrieved mechanisms as they are; other values jitter the starts
     /// (deterministically), to explore other local optima.
     #[arg(long, default_value_t = 0)]
@@ -109,6 +120,16 @@ pub struct Knobs {
 }
 
 impl Knobs {
+    /// The retrievers these flags select (`default_atlas`: no --atlas was given).
+    pub fn retrievers(&self, default_atlas: bool) -> crate::learned::Retrievers {
+        crate::learned::Retrievers::new(
+            self.retriever,
+            self.model.clone(),
+            self.index.clone(),
+            default_atlas,
+        )
+    }
+
     /// The options these flags describe.
     pub fn options(&self) -> SynthesisOptions {
         let base = if self.preset == "reference" {
@@ -170,6 +191,8 @@ struct JsonOutput<'a> {
     counts: linksmith_synth::StageCounts,
     options: &'a SynthesisOptions,
     atlas: String,
+    /// Which retriever found the starting mechanisms: "exact" or "learned".
+    retriever: String,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -207,7 +230,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         run_options.solutions = (4 * requested).max(20);
     }
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
-    let mut result = run_synthesis(&target, &atlas, &run_options)?;
+    let retrievers = args.knobs.retrievers(args.atlas.is_none());
+    let mut result = run_synthesis(&target, &atlas, &retrievers, &run_options)?;
 
     let mut layer_seconds = None;
     let layers: Option<Vec<LayerInfo>> = if manufacturable {
@@ -303,6 +327,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             counts: result.counts,
             options: &options,
             atlas: atlas.dir().display().to_string(),
+            retriever: retrievers
+                .for_target(&atlas, target.closed)?
+                .name()
+                .to_string(),
         })?;
     } else {
         print_table(&target, &result, layers.as_deref());
@@ -502,8 +530,10 @@ pub fn open_atlas(dir: Option<&Path>, size: usize) -> anyhow::Result<Atlas> {
 pub fn run_synthesis(
     target: &Target,
     atlas: &Atlas,
+    retrievers: &crate::learned::Retrievers,
     options: &SynthesisOptions,
 ) -> anyhow::Result<SynthesisResult> {
+    let retriever = retrievers.for_target(atlas, target.closed)?;
     let bar = Mutex::new(None::<ProgressBar>);
     let progress = |event: Event| {
         let mut guard = bar.lock().unwrap();
@@ -530,8 +560,7 @@ pub fn run_synthesis(
             }
         }
     };
-    let retriever = ExactRetriever::default();
-    let result = synthesize(target, atlas, &retriever, options, &progress, cancel_flag());
+    let result = synthesize(target, atlas, retriever, options, &progress, cancel_flag());
     if let Some(bar) = bar.lock().unwrap().take() {
         bar.finish_and_clear();
     }

@@ -30,6 +30,9 @@ pub struct Query {
     /// The query curve: closed, equidistant, centred, unit RMS radius (for an open target,
     /// its there-and-back loop).
     pub curve: Vec<[f64; 2]>,
+    /// For an open target, the stroke itself (equidistant, centred, unit RMS radius), for
+    /// retrievers that match open curves directly; `None` for closed targets.
+    pub open_curve: Option<Vec<[f64; 2]>>,
     /// Only mechanisms with at most this many joints.
     pub max_joints: Option<usize>,
     /// Also match mirror images (a mirrored mechanism traces the mirrored path).

@@ -1,0 +1,213 @@
+//! Model directories: `config.json` + `model.safetensors`, written atomically.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::batch::{atlas_graph, closed_features, curve_tensor, graph_batch, open_features};
+use crate::features::{CURVE_CHANNELS, CURVE_POINTS, Graph};
+use crate::model::{ClipModel, ModelConfig, l2_normalize};
+use crate::{Error, Result};
+
+/// Model configuration file name.
+pub const CONFIG_FILE: &str = "config.json";
+/// Weights file name.
+pub const WEIGHTS_FILE: &str = "model.safetensors";
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_path(path);
+    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+fn temp_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// Saves `model` and `config` into `dir` (created if needed), atomically per file.
+pub fn save_model(dir: &Path, config: &ModelConfig, model: &ClipModel) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let weights = dir.join(WEIGHTS_FILE);
+    let tmp = temp_path(&weights);
+    let mut store = SafetensorsStore::from_file(&tmp).overwrite(true);
+    model
+        .save_into(&mut store)
+        .map_err(|e| Error::Model(format!("cannot write {}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, &weights).map_err(|e| Error::io(&weights, e))?;
+    let json = serde_json::to_vec_pretty(config).expect("config serialises");
+    write_atomic(&dir.join(CONFIG_FILE), &json)
+}
+
+/// Reads the configuration of the model in `dir`.
+pub fn read_config(dir: &Path) -> Result<ModelConfig> {
+    let path = dir.join(CONFIG_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let config: ModelConfig = serde_json::from_str(&text)
+        .map_err(|e| Error::Model(format!("{}: {e}", path.display())))?;
+    config
+        .validate()
+        .map_err(|e| Error::Model(format!("{}: {e}", path.display())))?;
+    Ok(config)
+}
+
+/// Loads weights from `dir` into a model built from its config on `device`.
+pub fn load_model(dir: &Path, device: &Device) -> Result<(ModelConfig, ClipModel)> {
+    let config = read_config(dir)?;
+    let mut model = ClipModel::new(&config, device);
+    let path = dir.join(WEIGHTS_FILE);
+    if !path.exists() {
+        return Err(Error::Model(format!("{} is missing", path.display())));
+    }
+    let mut store = SafetensorsStore::from_file(&path);
+    let result = model
+        .load_from(&mut store)
+        .map_err(|e| Error::Model(format!("cannot read {}: {e}", path.display())))?;
+    if !result.missing.is_empty() {
+        return Err(Error::Model(format!(
+            "{} lacks tensors the configuration needs: {:?}",
+            path.display(),
+            result.missing
+        )));
+    }
+    Ok((config, model))
+}
+
+/// A fingerprint of model weights (FNV-1a 64 of the safetensors bytes): names the index
+/// built with them.
+pub fn fingerprint_bytes(weights: &[u8]) -> String {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in weights {
+        hash ^= u64::from(b);
+        hash = hash.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{hash:016x}")
+}
+
+/// The fingerprint of the weights in a model directory.
+pub fn model_fingerprint(model_dir: &Path) -> Result<String> {
+    let path = model_dir.join(WEIGHTS_FILE);
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    Ok(fingerprint_bytes(&bytes))
+}
+
+/// A trained model ready for inference (no autodiff).
+#[derive(Debug)]
+pub struct Encoder {
+    /// Its configuration.
+    pub config: ModelConfig,
+    model: ClipModel,
+    device: Device,
+}
+
+/// Rows per inference batch.
+const INFERENCE_BATCH: usize = 512;
+
+impl Encoder {
+    /// Loads the model in `dir` onto the CPU backend.
+    pub fn load(dir: &Path) -> Result<Encoder> {
+        let device = crate::cpu_device();
+        let (config, model) = load_model(dir, &device)?;
+        Ok(Encoder {
+            config,
+            model,
+            device,
+        })
+    }
+
+    /// Loads a model from its config JSON and safetensors bytes (a model built into the
+    /// binary).
+    pub fn from_bytes(config_json: &[u8], weights: &[u8]) -> Result<Encoder> {
+        let config: ModelConfig = serde_json::from_slice(config_json)
+            .map_err(|e| Error::Model(format!("model config: {e}")))?;
+        config.validate().map_err(Error::Model)?;
+        let device = crate::cpu_device();
+        let mut model = ClipModel::new(&config, &device);
+        let mut store = SafetensorsStore::from_bytes(Some(weights.to_vec()));
+        let result = model
+            .load_from(&mut store)
+            .map_err(|e| Error::Model(format!("cannot read the model weights: {e}")))?;
+        if !result.missing.is_empty() {
+            return Err(Error::Model(format!(
+                "the model weights lack tensors: {:?}",
+                result.missing
+            )));
+        }
+        Ok(Encoder {
+            config,
+            model,
+            device,
+        })
+    }
+
+    /// Wraps an in-memory model (its autodiff graph dropped).
+    pub fn from_model(config: ModelConfig, model: &ClipModel) -> Encoder {
+        let device = crate::cpu_device();
+        Encoder {
+            config,
+            model: model.valid().to_device(&device),
+            device,
+        }
+    }
+
+    /// Embedding dimension.
+    pub fn dim(&self) -> usize {
+        self.config.embedding
+    }
+
+    /// Unit embeddings of atlas mechanisms, row-major `[indices.len() * dim]`.
+    pub fn embed_mechanisms(&self, atlas: &linksmith_atlas::Atlas, indices: &[usize]) -> Vec<f32> {
+        let mut out = Vec::with_capacity(indices.len() * self.dim());
+        for chunk in indices.chunks(INFERENCE_BATCH) {
+            let graphs: Vec<Graph> = chunk.iter().map(|&i| atlas_graph(atlas, i)).collect();
+            out.extend(self.embed_graphs(&graphs));
+        }
+        out
+    }
+
+    /// Unit embeddings of graphs.
+    pub fn embed_graphs(&self, graphs: &[Graph]) -> Vec<f32> {
+        let batch = graph_batch(graphs, &self.device);
+        to_vec(l2_normalize(self.model.graph.forward(&batch)))
+    }
+
+    /// Unit embeddings of closed normalised curves of [`CURVE_POINTS`] points.
+    pub fn embed_full(&self, curves: &[Vec<[f64; 2]>]) -> Vec<f32> {
+        let rows: Vec<Vec<f32>> = curves.iter().map(|c| closed_features(c)).collect();
+        self.embed_rows(&rows, true)
+    }
+
+    /// Unit embeddings of open normalised curves of [`CURVE_POINTS`] points.
+    pub fn embed_partial(&self, curves: &[Vec<[f64; 2]>]) -> Vec<f32> {
+        let rows: Vec<Vec<f32>> = curves.iter().map(|c| open_features(c)).collect();
+        self.embed_rows(&rows, false)
+    }
+
+    fn embed_rows(&self, rows: &[Vec<f32>], full: bool) -> Vec<f32> {
+        let mut out = Vec::with_capacity(rows.len() * self.dim());
+        for chunk in rows.chunks(INFERENCE_BATCH) {
+            debug_assert!(
+                chunk
+                    .iter()
+                    .all(|r| r.len() == CURVE_CHANNELS * CURVE_POINTS)
+            );
+            let x = curve_tensor(chunk, &self.device);
+            let e = if full {
+                self.model.full.forward(x)
+            } else {
+                self.model.partial.forward(x)
+            };
+            out.extend(to_vec(l2_normalize(e)));
+        }
+        out
+    }
+}
+
+fn to_vec(t: Tensor<2>) -> Vec<f32> {
+    let data: TensorData = t.into_data();
+    data.try_into_vec::<f32>().expect("f32 embeddings")
+}

@@ -1,0 +1,160 @@
+//! [`LearnedRetriever`]: cosine top-k of a query curve's embedding over the atlas index.
+
+use std::path::Path;
+
+use linksmith_atlas::{Atlas, Split};
+use linksmith_retrieve::{Candidate, Error as RetrieveError, Query, Retriever};
+
+use crate::checkpoint::Encoder;
+use crate::features::{CURVE_POINTS, normalize, resample, variant};
+use crate::index::{EmbeddingIndex, IndexSource, default_index_dir};
+use crate::{Error, Result};
+
+/// The learned retriever: a trained model's curve encoders plus the atlas embedding index.
+#[derive(Debug)]
+pub struct LearnedRetriever {
+    encoder: Encoder,
+    index: EmbeddingIndex,
+}
+
+impl LearnedRetriever {
+    /// Combines a model and an index built for the same atlas.
+    pub fn new(encoder: Encoder, index: EmbeddingIndex) -> Result<LearnedRetriever> {
+        if index.header().dim != encoder.dim() {
+            return Err(Error::Index(format!(
+                "the index holds {}-d embeddings, the model makes {}-d ones",
+                index.header().dim,
+                encoder.dim()
+            )));
+        }
+        Ok(LearnedRetriever { encoder, index })
+    }
+
+    /// Combines `encoder` (whose weights have `fingerprint`) with its index for `atlas`
+    /// (by default in the atlas directory, where `linksmith index` writes it).
+    pub fn open(
+        encoder: Encoder,
+        fingerprint: &str,
+        atlas: &Atlas,
+        index_dir: Option<&Path>,
+    ) -> Result<Self> {
+        let dir = index_dir
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| default_index_dir(atlas.dir(), fingerprint, IndexSource::default()));
+        if !dir.join(crate::index::HEADER_FILE).exists() {
+            return Err(Error::Index(format!(
+                "no embedding index for this model at {}; build it with `linksmith index --atlas {}` (and the same --model)",
+                dir.display(),
+                atlas.dir().display(),
+            )));
+        }
+        let index = EmbeddingIndex::open(&dir)?;
+        let header = index.header();
+        if header.atlas_count != atlas.len() || header.count != atlas.len() {
+            return Err(Error::Index(format!(
+                "{}: built for an atlas of {} mechanisms, this one has {}; rebuild it with `linksmith index`",
+                dir.display(),
+                header.atlas_count,
+                atlas.len()
+            )));
+        }
+        if header.model_fingerprint != fingerprint {
+            return Err(Error::Index(format!(
+                "{}: built with another model (fingerprint {}, this model {fingerprint})",
+                dir.display(),
+                header.model_fingerprint
+            )));
+        }
+        LearnedRetriever::new(encoder, index)
+    }
+
+    /// The encoder.
+    pub fn encoder(&self) -> &Encoder {
+        &self.encoder
+    }
+
+    /// The index.
+    pub fn index(&self) -> &EmbeddingIndex {
+        &self.index
+    }
+
+    /// Query embeddings for `curve` (closed: full encoder; open: partial encoder), both
+    /// traversal directions and, when allowed, their mirror images. Returns the
+    /// embeddings and the mirrored flag of each variant.
+    pub fn query_embeddings(
+        &self,
+        curve: &[[f64; 2]],
+        closed: bool,
+        allow_mirror: bool,
+    ) -> (Vec<f32>, Vec<bool>) {
+        let mut base = resample(curve, CURVE_POINTS, closed);
+        normalize(&mut base);
+        let mut variants = Vec::new();
+        let mut mirrored = Vec::new();
+        for mirror in [false, true] {
+            if mirror && !allow_mirror {
+                continue;
+            }
+            for reversed in [false, true] {
+                variants.push(variant(&base, reversed, mirror));
+                mirrored.push(mirror);
+            }
+        }
+        let embeddings = if closed {
+            self.encoder.embed_full(&variants)
+        } else {
+            self.encoder.embed_partial(&variants)
+        };
+        (embeddings, mirrored)
+    }
+}
+
+impl Retriever for LearnedRetriever {
+    fn name(&self) -> &str {
+        "learned"
+    }
+
+    fn retrieve(
+        &self,
+        atlas: &Atlas,
+        query: &Query,
+        count: usize,
+    ) -> linksmith_retrieve::Result<Vec<Candidate>> {
+        if atlas.len() != self.index.len() {
+            return Err(RetrieveError::Query(format!(
+                "the embedding index has {} rows, the atlas {} mechanisms",
+                self.index.len(),
+                atlas.len()
+            )));
+        }
+        let (curve, closed) = match &query.open_curve {
+            Some(open) => (open.as_slice(), false),
+            None => (query.curve.as_slice(), true),
+        };
+        if curve.len() < 3 || curve.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(RetrieveError::Query(
+                "the query curve needs at least 3 finite points".into(),
+            ));
+        }
+        let (queries, mirrored) = self.query_embeddings(curve, closed, query.allow_mirror);
+        let max_joints = query.max_joints.unwrap_or(usize::MAX);
+        let keep = |row: usize| {
+            atlas.joint_count(row) <= max_joints
+                && !(query.exclude_test_split && atlas.split(row) == Split::Test)
+        };
+        let hits = self.index.search(&queries, count, &keep);
+        if hits.is_empty() && count > 0 {
+            return Err(RetrieveError::NothingEligible {
+                max_joints: query.max_joints.unwrap_or(0),
+            });
+        }
+        Ok(hits
+            .into_iter()
+            .map(|hit| Candidate {
+                atlas_index: hit.row,
+                score: f64::from(1.0 - hit.similarity),
+                mirrored: mirrored[hit.variant],
+            })
+            .collect())
+    }
+}

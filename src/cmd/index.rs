@@ -1,0 +1,92 @@
+//! `linksmith index`: precompute the learned model's embeddings of every atlas mechanism.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use linksmith_learn::index::{IndexOptions, build_index, default_index_dir};
+use linksmith_learn::{IndexDtype, IndexSource};
+
+use crate::cmd::synth::open_atlas;
+use crate::learned::load_model;
+use crate::util::{cancel_flag, print_json};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Atlas directory (default: the default atlas).
+    #[arg(long)]
+    atlas: Option<PathBuf>,
+    /// Model directory (default: the model built into linksmith).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Index directory (default: embeddings-<model fingerprint> inside the atlas directory,
+    /// where the learned retriever looks for it).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Storage type: f16 (half the size) or f32.
+    #[arg(long, default_value = "f16")]
+    dtype: IndexDtype,
+    /// What to embed: `mechanism` (the mechanism encoder, the paper's index) or `curve`
+    /// (the full-curve encoder on each stored curve).
+    #[arg(long, default_value = "mechanism")]
+    source: IndexSource,
+    /// Print a summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let atlas = open_atlas(args.atlas.as_deref(), 1_000_000)?;
+    let model = load_model(args.model.as_deref())?;
+    let out = args
+        .out
+        .unwrap_or_else(|| default_index_dir(atlas.dir(), &model.fingerprint, args.source));
+    let started = Instant::now();
+    let bar = index_bar(atlas.len());
+    build_index(
+        &atlas,
+        &model.encoder,
+        &model.fingerprint,
+        &out,
+        IndexOptions {
+            dtype: args.dtype,
+            source: args.source,
+        },
+        &|done| bar.set_position(done as u64),
+        cancel_flag(),
+    )
+    .with_context(|| format!("cannot build the index in {}", out.display()))?;
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    eprintln!(
+        "indexed {} mechanisms in {seconds:.1} s into {}",
+        atlas.len(),
+        out.display()
+    );
+    if args.json {
+        print_json(&serde_json::json!({
+            "index": out,
+            "count": atlas.len(),
+            "dim": model.encoder.dim(),
+            "dtype": args.dtype,
+            "source": args.source,
+            "seconds": seconds,
+            "seconds_per_million": seconds * 1e6 / atlas.len().max(1) as f64,
+        }))?;
+    }
+    Ok(())
+}
+
+/// The progress bar of an index build.
+pub fn index_bar(len: usize) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} index [{bar:30}] {pos}/{len} mechanisms ({per_sec}, eta {eta})",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    bar
+}

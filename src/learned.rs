@@ -1,0 +1,153 @@
+//! Choosing the retriever: the exact FFT search or the learned embedding index, and the
+//! model built into the binary.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use anyhow::Context;
+use linksmith_atlas::Atlas;
+use linksmith_learn::index::{HEADER_FILE, IndexOptions, build_index, default_index_dir};
+use linksmith_learn::{Encoder, IndexSource, LearnedRetriever};
+use linksmith_retrieve::{ExactRetriever, Retriever};
+
+use crate::util::cancel_flag;
+
+/// The shipped model (trained by `linksmith train` on the default atlas; see
+/// `models/README.md`).
+const BUILTIN_CONFIG: &[u8] = include_bytes!("../models/ghop-default/config.json");
+const BUILTIN_WEIGHTS: &[u8] = include_bytes!("../models/ghop-default/model.safetensors");
+
+/// A loaded model and the fingerprint that names its index.
+pub struct LoadedModel {
+    pub encoder: Encoder,
+    pub fingerprint: String,
+}
+
+/// The model in `dir`, or the built-in one.
+pub fn load_model(dir: Option<&Path>) -> anyhow::Result<LoadedModel> {
+    match dir {
+        Some(dir) => Ok(LoadedModel {
+            encoder: Encoder::load(dir)
+                .with_context(|| format!("cannot load the model in {}", dir.display()))?,
+            fingerprint: linksmith_learn::checkpoint::model_fingerprint(dir)?,
+        }),
+        None => Ok(LoadedModel {
+            encoder: Encoder::from_bytes(BUILTIN_CONFIG, BUILTIN_WEIGHTS)
+                .context("the built-in model does not load")?,
+            fingerprint: linksmith_learn::checkpoint::fingerprint_bytes(BUILTIN_WEIGHTS),
+        }),
+    }
+}
+
+/// Which retriever a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Exact for closed targets, learned for open ones.
+    Auto,
+    /// Always the exact FFT ordered-distance search.
+    Exact,
+    /// Always the learned index.
+    Learned,
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Mode::Auto),
+            "exact" => Ok(Mode::Exact),
+            "learned" => Ok(Mode::Learned),
+            other => Err(format!(
+                "unknown retriever {other:?} (auto, exact or learned)"
+            )),
+        }
+    }
+}
+
+/// The retrievers of a run; the learned one is loaded (and its index built for the
+/// default atlas) on first use.
+pub struct Retrievers {
+    mode: Mode,
+    exact: ExactRetriever,
+    model: Option<PathBuf>,
+    index: Option<PathBuf>,
+    build_missing_index: bool,
+    learned: OnceLock<Result<LearnedRetriever, String>>,
+}
+
+impl Retrievers {
+    /// `default_atlas`: the atlas is the default one, so a missing index may be built.
+    pub fn new(
+        mode: Mode,
+        model: Option<PathBuf>,
+        index: Option<PathBuf>,
+        default_atlas: bool,
+    ) -> Retrievers {
+        Retrievers {
+            mode,
+            exact: ExactRetriever::default(),
+            model,
+            index,
+            build_missing_index: default_atlas,
+            learned: OnceLock::new(),
+        }
+    }
+
+    /// The retriever for a closed or open target.
+    pub fn for_target(&self, atlas: &Atlas, closed: bool) -> anyhow::Result<&dyn Retriever> {
+        let learned = match self.mode {
+            Mode::Exact => false,
+            Mode::Learned => true,
+            Mode::Auto => !closed,
+        };
+        if !learned {
+            return Ok(&self.exact);
+        }
+        let mut first = false;
+        let loaded = self.learned.get_or_init(|| {
+            first = true;
+            self.open_learned(atlas).map_err(|e| format!("{e:#}"))
+        });
+        match (loaded, self.mode) {
+            (Ok(retriever), _) => Ok(retriever),
+            // `auto` falls back to the exact search (e.g. a custom atlas without an index).
+            (Err(message), Mode::Auto) => {
+                if first {
+                    eprintln!("note: using the exact retriever ({message})");
+                }
+                Ok(&self.exact)
+            }
+            (Err(message), _) => anyhow::bail!("the learned retriever is unavailable: {message}"),
+        }
+    }
+
+    fn open_learned(&self, atlas: &Atlas) -> anyhow::Result<LearnedRetriever> {
+        let model = load_model(self.model.as_deref())?;
+        let dir = self.index.clone().unwrap_or_else(|| {
+            default_index_dir(atlas.dir(), &model.fingerprint, IndexSource::default())
+        });
+        if !dir.join(HEADER_FILE).exists() && self.build_missing_index && self.index.is_none() {
+            eprintln!(
+                "building the embedding index of the default atlas in {} (once)",
+                dir.display()
+            );
+            let bar = crate::cmd::index::index_bar(atlas.len());
+            build_index(
+                atlas,
+                &model.encoder,
+                &model.fingerprint,
+                &dir,
+                IndexOptions::default(),
+                &|done| bar.set_position(done as u64),
+                cancel_flag(),
+            )?;
+            bar.finish_and_clear();
+        }
+        Ok(LearnedRetriever::open(
+            model.encoder,
+            &model.fingerprint,
+            atlas,
+            Some(&dir),
+        )?)
+    }
+}

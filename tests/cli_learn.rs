@@ -1,0 +1,180 @@
+//! `train`, `index` and `synth --retriever learned` end to end on a small generated atlas.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use common::{example, linksmith};
+use serde_json::Value;
+
+fn ok(output: Output, what: &str) -> Output {
+    assert!(
+        output.status.success(),
+        "{what} failed ({}): {}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+const TINY: &[&str] = &[
+    "--epochs",
+    "2",
+    "--batch",
+    "32",
+    "--hidden",
+    "16",
+    "--layers",
+    "2",
+    "--heads",
+    "2",
+    "--curve-width",
+    "16",
+    "--embedding",
+    "16",
+    "--validation-rows",
+    "64",
+];
+
+#[test]
+fn train_index_and_synthesise_with_the_learned_retriever() {
+    let dir = tempfile::tempdir().unwrap();
+    let atlas: PathBuf = dir.path().join("atlas");
+    ok(
+        linksmith(&[
+            "atlas",
+            "generate",
+            "--count",
+            "600",
+            "--joints",
+            "5..9",
+            "--out",
+            path(&atlas),
+        ]),
+        "atlas generation",
+    );
+    let model = dir.path().join("model");
+    let mut args = vec![
+        "train",
+        "--atlas",
+        path(&atlas),
+        "--out",
+        path(&model),
+        "--json",
+    ];
+    args.extend_from_slice(TINY);
+    let output = ok(linksmith(&args), "train");
+    let summary: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(summary["finished"], true);
+    assert_eq!(summary["config"]["arch"], "ghop");
+    let loss = summary["last_validation"]["clip_full_mechanism"]
+        .as_f64()
+        .unwrap();
+    assert!(loss.is_finite() && loss > 0.0);
+    for file in [
+        "model.safetensors",
+        "config.json",
+        "log.csv",
+        "log.jsonl",
+        "train-state.json",
+    ] {
+        assert!(model.join(file).exists(), "{file} missing");
+    }
+
+    // The same directory with other settings is refused with a clear message.
+    let mut other = args.clone();
+    other.extend_from_slice(&["--lr", "0.01"]);
+    let output = linksmith(&other);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("other settings"));
+
+    // Without an index, the learned retriever says how to build one.
+    let out = dir.path().join("out");
+    let synth = |extra: &[&str]| {
+        let mut a = vec![
+            "synth",
+            "--target",
+            "",
+            "--atlas",
+            path(&atlas),
+            "--out",
+            path(&out),
+            "--json",
+            "--retriever",
+            "learned",
+            "--model",
+            path(&model),
+            "--rerank",
+            "40",
+            "--keep",
+            "8",
+            "--stage2-iterations",
+            "20",
+            "--stage2-steps",
+            "200",
+            "--solutions",
+            "1",
+        ];
+        a.extend_from_slice(extra);
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let heart = example("heart.csv");
+    let mut a = synth(&[]);
+    a[2] = heart.clone();
+    let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+    let output = linksmith(&refs);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("linksmith index"), "{stderr}");
+
+    let output = ok(
+        linksmith(&[
+            "index",
+            "--atlas",
+            path(&atlas),
+            "--model",
+            path(&model),
+            "--json",
+        ]),
+        "index",
+    );
+    let index: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(index["count"], 600);
+    assert_eq!(index["dim"], 16);
+
+    let output = ok(linksmith(&refs), "synth --retriever learned");
+    let result: Value = serde_json::from_slice(&output.stdout).unwrap();
+    let cd = result["solutions"][0]["cd"].as_f64().unwrap();
+    assert!(cd.is_finite() && cd > 0.0);
+}
+
+#[test]
+fn index_and_train_reject_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = linksmith(&[
+        "index",
+        "--atlas",
+        path(dir.path()),
+        "--model",
+        path(dir.path()),
+    ]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(!String::from_utf8_lossy(&output.stderr).contains("panicked"));
+    let output = linksmith(&[
+        "train",
+        "--atlas",
+        path(dir.path()),
+        "--out",
+        path(&dir.path().join("m")),
+        "--heads",
+        "3",
+    ]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
