@@ -266,7 +266,8 @@ pub fn test_query(atlas: &Atlas, index: usize, full: bool, seed: u64) -> anyhow:
     let target = linksmith_synth::Target::new("test", points, Some(full), 7)?;
     Ok(Query {
         curve: target.query.clone(),
-        open_curve: (!full).then(|| target.points.clone()),
+        target: target.points.clone(),
+        closed: full,
         max_joints: None,
         allow_mirror: true,
         exclude_test_split: false,

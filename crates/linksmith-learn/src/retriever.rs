@@ -127,10 +127,7 @@ impl Retriever for LearnedRetriever {
                 atlas.len()
             )));
         }
-        let (curve, closed) = match &query.open_curve {
-            Some(open) => (open.as_slice(), false),
-            None => (query.curve.as_slice(), true),
-        };
+        let (curve, closed) = (query.target.as_slice(), query.closed);
         if curve.len() < 3 || curve.iter().flatten().any(|v| !v.is_finite()) {
             return Err(RetrieveError::Query(
                 "the query curve needs at least 3 finite points".into(),

@@ -139,8 +139,9 @@ fn tiny_model_retrieves_its_training_curves_and_checkpoints_round_trip() {
             })
             .collect();
         let query = Query {
-            curve,
-            open_curve: None,
+            curve: curve.clone(),
+            target: curve,
+            closed: true,
             max_joints: None,
             allow_mirror: false,
             exclude_test_split: false,

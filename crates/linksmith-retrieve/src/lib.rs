@@ -30,9 +30,12 @@ pub struct Query {
     /// The query curve: closed, equidistant, centred, unit RMS radius (for an open target,
     /// its there-and-back loop).
     pub curve: Vec<[f64; 2]>,
-    /// For an open target, the stroke itself (equidistant, centred, unit RMS radius), for
-    /// retrievers that match open curves directly; `None` for closed targets.
-    pub open_curve: Option<Vec<[f64; 2]>>,
+    /// The target itself, unsmoothed: equidistant, centred, unit RMS radius; a closed loop or
+    /// an open stroke as `closed` says. For retrievers that encode the shape directly (the
+    /// learned one) rather than the smoothed closed query above.
+    pub target: Vec<[f64; 2]>,
+    /// Whether `target` is a closed loop.
+    pub closed: bool,
     /// Only mechanisms with at most this many joints.
     pub max_joints: Option<usize>,
     /// Also match mirror images (a mirrored mechanism traces the mirrored path).

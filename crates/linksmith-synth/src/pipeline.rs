@@ -228,7 +228,8 @@ pub fn synthesize(
     });
     let query = Query {
         curve: target.query.clone(),
-        open_curve: (!target.closed).then(|| target.points.clone()),
+        target: target.points.clone(),
+        closed: target.closed,
         max_joints: options.max_joints,
         allow_mirror: options.allow_mirror,
         exclude_test_split: options.exclude_test_split,
