@@ -26,11 +26,14 @@ pub struct Args {
     #[arg(long)]
     model: Option<std::path::PathBuf>,
     /// retrieval: what the learned index embeds (mechanism or curve).
-    #[arg(long, default_value = "mechanism")]
+    #[arg(long, default_value = "curve")]
     source: linksmith_learn::IndexSource,
     /// retrieval: atlas test-subset curves for the recall figures.
     #[arg(long, default_value_t = 100)]
     test_curves: usize,
+    /// retrieval: skip the exact retriever's recall figures (about 1 s per query).
+    #[arg(long)]
+    no_exact: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -98,6 +101,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 source: args.source,
                 test_curves: args.test_curves,
                 quick: args.quick,
+                exact: !args.no_exact,
             },
         ),
     }

@@ -28,6 +28,7 @@ pub struct RetrievalBench<'a> {
     pub source: IndexSource,
     pub test_curves: usize,
     pub quick: bool,
+    pub exact: bool,
 }
 
 pub fn run(reporter: &Reporter, options: &RetrievalBench) -> anyhow::Result<()> {
@@ -149,10 +150,11 @@ pub fn run(reporter: &Reporter, options: &RetrievalBench) -> anyhow::Result<()> 
     let exact = ExactRetriever::default();
     let test = atlas.test_subset(options.test_curves);
     for query_kind in ["full", "partial50"] {
-        for (name, retriever) in [
-            ("learned", &learned as &dyn Retriever),
-            ("exact", &exact as &dyn Retriever),
-        ] {
+        let mut retrievers = vec![("learned", &learned as &dyn Retriever)];
+        if options.exact {
+            retrievers.push(("exact", &exact as &dyn Retriever));
+        }
+        for (name, retriever) in retrievers {
             let mut ranks = Vec::with_capacity(test.len());
             let mut latencies = Vec::with_capacity(test.len());
             for (k, &index) in test.iter().enumerate() {

@@ -27,9 +27,10 @@ pub struct Args {
     /// Storage type: f16 (half the size) or f32.
     #[arg(long, default_value = "f16")]
     dtype: IndexDtype,
-    /// What to embed: `mechanism` (the mechanism encoder, the paper's index) or `curve`
-    /// (the full-curve encoder on each stored curve).
-    #[arg(long, default_value = "mechanism")]
+    /// What to embed: `curve` (the full-curve encoder on each stored curve; where the
+    /// retriever looks by default) or `mechanism` (the mechanism encoder, the paper's index;
+    /// give it to `synth --index`).
+    #[arg(long, default_value = "curve")]
     source: IndexSource,
     /// Print a summary as JSON.
     #[arg(long)]

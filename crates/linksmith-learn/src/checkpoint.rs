@@ -2,7 +2,6 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::module::Module;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::{Device, Tensor, TensorData};
 
@@ -142,16 +141,6 @@ impl Encoder {
             model,
             device,
         })
-    }
-
-    /// Wraps an in-memory model (its autodiff graph dropped).
-    pub fn from_model(config: ModelConfig, model: &ClipModel) -> Encoder {
-        let device = crate::cpu_device();
-        Encoder {
-            config,
-            model: model.valid().to_device(&device),
-            device,
-        }
     }
 
     /// Embedding dimension.

@@ -61,9 +61,10 @@ impl IndexDtype {
 #[serde(rename_all = "lowercase")]
 pub enum IndexSource {
     /// The mechanism encoder on each atlas mechanism (the paper's index).
-    #[default]
     Mechanism,
-    /// The full-curve encoder on each atlas mechanism's stored curve.
+    /// The full-curve encoder on each atlas mechanism's stored curve (the default: at the
+    /// CPU training budget its recall is far higher; see the crate README).
+    #[default]
     Curve,
 }
 
