@@ -213,8 +213,8 @@ fn query_embeddings(
     closed: bool,
 ) -> (Vec<f32>, Vec<bool>) {
     let mut variants = Vec::new();
-    let mut base = linksmith_learn::features::resample(curve, 200, closed);
-    linksmith_learn::features::normalize(&mut base);
+    let resampled = linksmith_learn::features::resample(curve, 200, closed);
+    let base = linksmith_learn::features::normalized(&resampled).unwrap_or(resampled);
     for mirrored in [false, true] {
         for reversed in [false, true] {
             variants.push(linksmith_learn::features::variant(

@@ -20,63 +20,14 @@ pub const MAX_NODES: usize = 20;
 /// Features per node: ground, actuated, target, x, y.
 pub const NODE_FEATURES: usize = 5;
 
-/// Resamples a polyline to `n` points equidistant along its arc length (closing it first
-/// when `closed`).
-pub fn resample(points: &[[f64; 2]], n: usize, closed: bool) -> Vec<[f64; 2]> {
-    let mut pts: Vec<[f64; 2]> = points.to_vec();
-    if closed && pts.len() > 1 {
-        pts.push(pts[0]);
-    }
-    let mut cumulative = vec![0.0f64; pts.len()];
-    for i in 1..pts.len() {
-        let d = ((pts[i][0] - pts[i - 1][0]).powi(2) + (pts[i][1] - pts[i - 1][1]).powi(2)).sqrt();
-        cumulative[i] = cumulative[i - 1] + d;
-    }
-    let total = *cumulative.last().unwrap_or(&0.0);
-    if pts.len() < 2 || total <= 0.0 {
-        return vec![pts.first().copied().unwrap_or([0.0, 0.0]); n];
-    }
-    let steps = if closed { n } else { n - 1 };
-    let mut out = Vec::with_capacity(n);
-    let mut segment = 0;
-    for k in 0..n {
-        let s = total * k as f64 / steps.max(1) as f64;
-        while segment + 2 < pts.len() && cumulative[segment + 1] < s {
-            segment += 1;
-        }
-        let length = cumulative[segment + 1] - cumulative[segment];
-        let t = if length > 0.0 {
-            ((s - cumulative[segment]) / length).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let a = pts[segment];
-        let b = pts[segment + 1];
-        out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
-    }
-    out
-}
+/// Resamples to `n` arc-length-equidistant points (`linksmith_curve`'s convention).
+pub use linksmith_curve::resample;
 
-/// Centres at the centroid and scales to unit RMS radius (in place). Returns false for a
-/// degenerate (single-point) curve.
-pub fn normalize(points: &mut [[f64; 2]]) -> bool {
-    let n = points.len() as f64;
-    let cx = points.iter().map(|p| p[0]).sum::<f64>() / n;
-    let cy = points.iter().map(|p| p[1]).sum::<f64>() / n;
-    let rms = (points
-        .iter()
-        .map(|p| (p[0] - cx).powi(2) + (p[1] - cy).powi(2))
-        .sum::<f64>()
-        / n)
-        .sqrt();
-    if rms.is_nan() || rms <= 1e-12 {
-        return false;
-    }
-    for p in points.iter_mut() {
-        p[0] = (p[0] - cx) / rms;
-        p[1] = (p[1] - cy) / rms;
-    }
-    true
+/// Centres at the centroid and scales to unit RMS radius; `None` for a zero-size curve.
+pub fn normalized(points: &[[f64; 2]]) -> Option<Vec<[f64; 2]>> {
+    linksmith_curve::preprocess::center_and_scale(points)
+        .ok()
+        .map(|n| n.points)
 }
 
 /// Rotation-invariant features of a normalised equidistant curve, channel-major
@@ -146,12 +97,9 @@ pub fn partial_arc(curve: &[[f64; 2]], start: usize, fraction: f64) -> Vec<[f64;
     if span == n {
         arc.push(curve[start % n]);
     }
-    let mut out = resample(&arc, CURVE_POINTS, false);
-    if !normalize(&mut out) {
-        out = resample(curve, CURVE_POINTS, true);
-        normalize(&mut out);
-    }
-    out
+    normalized(&resample(&arc, CURVE_POINTS, false))
+        .or_else(|| normalized(&resample(curve, CURVE_POINTS, true)))
+        .unwrap_or_else(|| curve.to_vec())
 }
 
 /// One atlas mechanism as a dense graph in the canonical frame.
@@ -243,8 +191,7 @@ mod tests {
 
     #[test]
     fn features_are_rotation_invariant() {
-        let mut a = resample(&ellipse(500, 0.0), CURVE_POINTS, true);
-        normalize(&mut a);
+        let a = normalized(&resample(&ellipse(500, 0.0), CURVE_POINTS, true)).unwrap();
         let (s, c) = 0.7f64.sin_cos();
         let b: Vec<[f64; 2]> = a
             .iter()
@@ -281,21 +228,8 @@ mod tests {
     }
 
     #[test]
-    fn resample_is_equidistant_and_normalize_gives_unit_rms() {
-        let raw: Vec<[f64; 2]> = (0..50).map(|i| [(i as f64).powi(2) / 50.0, 0.0]).collect();
-        let mut r = resample(&raw, 11, false);
-        for w in r.windows(2) {
-            assert!(((w[1][0] - w[0][0]) - 4.802).abs() < 1e-3);
-        }
-        assert!(normalize(&mut r));
-        let rms = (r.iter().map(|p| p[0] * p[0] + p[1] * p[1]).sum::<f64>() / 11.0).sqrt();
-        assert!((rms - 1.0).abs() < 1e-12);
-    }
-
-    #[test]
     fn partial_arc_of_full_fraction_is_the_closed_curve_opened() {
-        let mut c = resample(&ellipse(400, 0.0), CURVE_POINTS, true);
-        normalize(&mut c);
+        let c = normalized(&resample(&ellipse(400, 0.0), CURVE_POINTS, true)).unwrap();
         let half = partial_arc(&c, 17, 0.5);
         assert_eq!(half.len(), CURVE_POINTS);
         let full = partial_arc(&c, 0, 1.0);

@@ -6,7 +6,7 @@ use linksmith_atlas::{Atlas, Split};
 use linksmith_retrieve::{Candidate, Error as RetrieveError, Query, Retriever};
 
 use crate::checkpoint::Encoder;
-use crate::features::{CURVE_POINTS, normalize, resample, variant};
+use crate::features::{CURVE_POINTS, normalized, resample, variant};
 use crate::index::{EmbeddingIndex, IndexSource, default_index_dir};
 use crate::{Error, Result};
 
@@ -87,8 +87,8 @@ impl LearnedRetriever {
         closed: bool,
         allow_mirror: bool,
     ) -> (Vec<f32>, Vec<bool>) {
-        let mut base = resample(curve, CURVE_POINTS, closed);
-        normalize(&mut base);
+        let resampled = resample(curve, CURVE_POINTS, closed);
+        let base = normalized(&resampled).unwrap_or(resampled);
         let mut variants = Vec::new();
         let mut mirrored = Vec::new();
         for mirror in [false, true] {
