@@ -509,7 +509,7 @@ mod tests {
         let queries = random_rows(2, dim, 2);
         for dtype in [IndexDtype::F32, IndexDtype::F16] {
             let index = EmbeddingIndex::from_rows(&rows, dim, dtype);
-            let keep = |r: usize| r % 3 != 0;
+            let keep = |r: usize| !r.is_multiple_of(3);
             let hits = index.search(&queries, 25, &keep);
             let mut brute: Vec<(usize, f32)> = (0..10_000)
                 .filter(|&r| keep(r))
