@@ -52,7 +52,7 @@ pub fn run(reporter: &Reporter, options: &RetrievalBench) -> anyhow::Result<()> 
         let index = synthetic_index(size, dim, 7);
         let retriever_probe = |closed: bool| {
             let started = Instant::now();
-            let (queries, _) = query_embeddings(&model.encoder, &probe, closed);
+            let (queries, _) = model.encoder.embed_query(&probe, closed, true);
             let hits = index.search(&queries, 1500, &|_| true);
             assert_eq!(hits.len(), 1500.min(size));
             started.elapsed().as_secs_f64()
@@ -205,29 +205,6 @@ pub fn run(reporter: &Reporter, options: &RetrievalBench) -> anyhow::Result<()> 
 
 fn params(value: serde_json::Value) -> serde_json::Map<String, serde_json::Value> {
     value.as_object().cloned().unwrap_or_default()
-}
-
-fn query_embeddings(
-    encoder: &linksmith_learn::Encoder,
-    curve: &[[f64; 2]],
-    closed: bool,
-) -> (Vec<f32>, Vec<bool>) {
-    let mut variants = Vec::new();
-    let resampled = linksmith_learn::features::resample(curve, 200, closed);
-    let base = linksmith_learn::features::normalized(&resampled).unwrap_or(resampled);
-    for mirrored in [false, true] {
-        for reversed in [false, true] {
-            variants.push(linksmith_learn::features::variant(
-                &base, reversed, mirrored,
-            ));
-        }
-    }
-    let embeddings = if closed {
-        encoder.embed_full(&variants)
-    } else {
-        encoder.embed_partial(&variants)
-    };
-    (embeddings, vec![false, false, true, true])
 }
 
 /// Random unit rows, stored as f16.

@@ -136,9 +136,14 @@ pub fn training_batch(
             )
         })
         .collect();
-    let graphs: Vec<Graph> = rows.iter().map(|r| r.0.clone()).collect();
-    let full: Vec<Vec<f32>> = rows.iter().map(|r| r.1.clone()).collect();
-    let partial: Vec<Vec<f32>> = rows.into_iter().map(|r| r.2).collect();
+    let mut graphs = Vec::with_capacity(rows.len());
+    let mut full = Vec::with_capacity(rows.len());
+    let mut partial = Vec::with_capacity(rows.len());
+    for (graph, f, p) in rows {
+        graphs.push(graph);
+        full.push(f);
+        partial.push(p);
+    }
     TrainingBatch {
         graphs: graph_batch(&graphs, device),
         full: curve_tensor(&full, device),

@@ -6,7 +6,7 @@ use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::batch::{atlas_graph, closed_features, curve_tensor, graph_batch, open_features};
-use crate::features::{CURVE_CHANNELS, CURVE_POINTS, Graph};
+use crate::features::{CURVE_CHANNELS, CURVE_POINTS, Graph, normalized, resample, variant};
 use crate::model::{ClipModel, ModelConfig, l2_normalize};
 use crate::{Error, Result};
 
@@ -42,37 +42,53 @@ pub fn save_model(dir: &Path, config: &ModelConfig, model: &ClipModel) -> Result
     write_atomic(&dir.join(CONFIG_FILE), &json)
 }
 
+/// Parses and checks a model configuration; `source` names it in errors.
+fn parse_config(json: &[u8], source: &str) -> Result<ModelConfig> {
+    let config: ModelConfig =
+        serde_json::from_slice(json).map_err(|e| Error::Model(format!("{source}: {e}")))?;
+    config
+        .validate()
+        .map_err(|e| Error::Model(format!("{source}: {e}")))?;
+    Ok(config)
+}
+
+/// Builds the model of `config` on `device` and fills it from `store`; `source` names the
+/// weights in errors.
+fn model_from_store(
+    config: &ModelConfig,
+    mut store: SafetensorsStore,
+    source: &str,
+    device: &Device,
+) -> Result<ClipModel> {
+    let mut model = ClipModel::new(config, device);
+    let result = model
+        .load_from(&mut store)
+        .map_err(|e| Error::Model(format!("cannot read {source}: {e}")))?;
+    if !result.missing.is_empty() {
+        return Err(Error::Model(format!(
+            "{source} lacks tensors the configuration needs: {:?}",
+            result.missing
+        )));
+    }
+    Ok(model)
+}
+
 /// Reads the configuration of the model in `dir`.
 pub fn read_config(dir: &Path) -> Result<ModelConfig> {
     let path = dir.join(CONFIG_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    let config: ModelConfig = serde_json::from_str(&text)
-        .map_err(|e| Error::Model(format!("{}: {e}", path.display())))?;
-    config
-        .validate()
-        .map_err(|e| Error::Model(format!("{}: {e}", path.display())))?;
-    Ok(config)
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    parse_config(&bytes, &path.display().to_string())
 }
 
 /// Loads weights from `dir` into a model built from its config on `device`.
 pub fn load_model(dir: &Path, device: &Device) -> Result<(ModelConfig, ClipModel)> {
     let config = read_config(dir)?;
-    let mut model = ClipModel::new(&config, device);
     let path = dir.join(WEIGHTS_FILE);
     if !path.exists() {
         return Err(Error::Model(format!("{} is missing", path.display())));
     }
-    let mut store = SafetensorsStore::from_file(&path);
-    let result = model
-        .load_from(&mut store)
-        .map_err(|e| Error::Model(format!("cannot read {}: {e}", path.display())))?;
-    if !result.missing.is_empty() {
-        return Err(Error::Model(format!(
-            "{} lacks tensors the configuration needs: {:?}",
-            path.display(),
-            result.missing
-        )));
-    }
+    let store = SafetensorsStore::from_file(&path);
+    let model = model_from_store(&config, store, &path.display().to_string(), device)?;
     Ok((config, model))
 }
 
@@ -121,21 +137,10 @@ impl Encoder {
     /// Loads a model from its config JSON and safetensors bytes (a model built into the
     /// binary).
     pub fn from_bytes(config_json: &[u8], weights: &[u8]) -> Result<Encoder> {
-        let config: ModelConfig = serde_json::from_slice(config_json)
-            .map_err(|e| Error::Model(format!("model config: {e}")))?;
-        config.validate().map_err(Error::Model)?;
+        let config = parse_config(config_json, "the model config")?;
         let device = crate::cpu_device();
-        let mut model = ClipModel::new(&config, &device);
-        let mut store = SafetensorsStore::from_bytes(Some(weights.to_vec()));
-        let result = model
-            .load_from(&mut store)
-            .map_err(|e| Error::Model(format!("cannot read the model weights: {e}")))?;
-        if !result.missing.is_empty() {
-            return Err(Error::Model(format!(
-                "the model weights lack tensors: {:?}",
-                result.missing
-            )));
-        }
+        let store = SafetensorsStore::from_bytes(Some(weights.to_vec()));
+        let model = model_from_store(&config, store, "the model weights", &device)?;
         Ok(Encoder {
             config,
             model,
@@ -162,6 +167,36 @@ impl Encoder {
     pub fn embed_graphs(&self, graphs: &[Graph]) -> Vec<f32> {
         let batch = graph_batch(graphs, &self.device);
         to_vec(l2_normalize(self.model.graph.forward(&batch)))
+    }
+
+    /// Query embeddings of `curve` (resampled and normalised here; closed: full encoder,
+    /// open: partial encoder) for both traversal directions and, when `allow_mirror`, their
+    /// mirror images, row by row, with the mirrored flag of each row.
+    pub fn embed_query(
+        &self,
+        curve: &[[f64; 2]],
+        closed: bool,
+        allow_mirror: bool,
+    ) -> (Vec<f32>, Vec<bool>) {
+        let resampled = resample(curve, CURVE_POINTS, closed);
+        let base = normalized(&resampled).unwrap_or(resampled);
+        let mut variants = Vec::new();
+        let mut mirrored = Vec::new();
+        for mirror in [false, true] {
+            if mirror && !allow_mirror {
+                continue;
+            }
+            for reversed in [false, true] {
+                variants.push(variant(&base, reversed, mirror));
+                mirrored.push(mirror);
+            }
+        }
+        let embeddings = if closed {
+            self.embed_full(&variants)
+        } else {
+            self.embed_partial(&variants)
+        };
+        (embeddings, mirrored)
     }
 
     /// Unit embeddings of closed normalised curves of [`CURVE_POINTS`] points.

@@ -162,15 +162,8 @@ impl IndexWriter {
     /// Appends rows (`rows.len()` a multiple of the dimension).
     pub fn push(&mut self, rows: &[f32]) -> Result<()> {
         use std::io::Write;
-        let bytes: Vec<u8> = match self.header.dtype {
-            IndexDtype::F16 => rows
-                .iter()
-                .flat_map(|&v| f16::from_f32(v).to_le_bytes())
-                .collect(),
-            IndexDtype::F32 => rows.iter().flat_map(|v| v.to_le_bytes()).collect(),
-        };
         self.file
-            .write_all(&bytes)
+            .write_all(&encode_rows(rows, self.header.dtype))
             .map_err(|e| Error::io(&self.tmp, e))?;
         self.written += rows.len() / self.header.dim;
         Ok(())
@@ -329,13 +322,7 @@ impl EmbeddingIndex {
     /// An in-memory index of unit rows (for tests and synthetic benchmarks).
     pub fn from_rows(rows: &[f32], dim: usize, dtype: IndexDtype) -> EmbeddingIndex {
         let count = rows.len() / dim;
-        let bytes: Vec<u8> = match dtype {
-            IndexDtype::F16 => rows
-                .iter()
-                .flat_map(|&v| f16::from_f32(v).to_le_bytes())
-                .collect(),
-            IndexDtype::F32 => rows.iter().flat_map(|v| v.to_le_bytes()).collect(),
-        };
+        let bytes = encode_rows(rows, dtype);
         EmbeddingIndex {
             header: IndexHeader {
                 format: FORMAT.into(),
@@ -464,6 +451,17 @@ impl EmbeddingIndex {
         });
         all.truncate(k);
         all
+    }
+}
+
+/// Little-endian bytes of `rows` in `dtype`.
+fn encode_rows(rows: &[f32], dtype: IndexDtype) -> Vec<u8> {
+    match dtype {
+        IndexDtype::F16 => rows
+            .iter()
+            .flat_map(|&v| f16::from_f32(v).to_le_bytes())
+            .collect(),
+        IndexDtype::F32 => rows.iter().flat_map(|v| v.to_le_bytes()).collect(),
     }
 }
 

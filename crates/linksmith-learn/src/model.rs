@@ -398,6 +398,3 @@ pub fn clip_loss(a: Tensor<2>, b: Tensor<2>, temperature: f64) -> Tensor<1> {
     let columns = log_softmax(logits, 0) * eye;
     (rows.sum() + columns.sum()).div_scalar(-2.0 * n as f64)
 }
-
-/// Slots per graph, re-exported for batch building.
-pub const NODES: usize = MAX_NODES;

@@ -6,7 +6,6 @@ use linksmith_atlas::{Atlas, Split};
 use linksmith_retrieve::{Candidate, Error as RetrieveError, Query, Retriever};
 
 use crate::checkpoint::Encoder;
-use crate::features::{CURVE_POINTS, normalized, resample, variant};
 use crate::index::{EmbeddingIndex, IndexSource, default_index_dir};
 use crate::{Error, Result};
 
@@ -77,36 +76,6 @@ impl LearnedRetriever {
     pub fn index(&self) -> &EmbeddingIndex {
         &self.index
     }
-
-    /// Query embeddings for `curve` (closed: full encoder; open: partial encoder), both
-    /// traversal directions and, when allowed, their mirror images. Returns the
-    /// embeddings and the mirrored flag of each variant.
-    pub fn query_embeddings(
-        &self,
-        curve: &[[f64; 2]],
-        closed: bool,
-        allow_mirror: bool,
-    ) -> (Vec<f32>, Vec<bool>) {
-        let resampled = resample(curve, CURVE_POINTS, closed);
-        let base = normalized(&resampled).unwrap_or(resampled);
-        let mut variants = Vec::new();
-        let mut mirrored = Vec::new();
-        for mirror in [false, true] {
-            if mirror && !allow_mirror {
-                continue;
-            }
-            for reversed in [false, true] {
-                variants.push(variant(&base, reversed, mirror));
-                mirrored.push(mirror);
-            }
-        }
-        let embeddings = if closed {
-            self.encoder.embed_full(&variants)
-        } else {
-            self.encoder.embed_partial(&variants)
-        };
-        (embeddings, mirrored)
-    }
 }
 
 impl Retriever for LearnedRetriever {
@@ -133,7 +102,7 @@ impl Retriever for LearnedRetriever {
                 "the query curve needs at least 3 finite points".into(),
             ));
         }
-        let (queries, mirrored) = self.query_embeddings(curve, closed, query.allow_mirror);
+        let (queries, mirrored) = self.encoder.embed_query(curve, closed, query.allow_mirror);
         let max_joints = query.max_joints.unwrap_or(usize::MAX);
         let keep = |row: usize| {
             atlas.joint_count(row) <= max_joints
