@@ -163,7 +163,15 @@ fn synth_json_contract() {
             s.get("layers").is_none(),
             "layers only with --manufacturable"
         );
+        // The default limits: at least 10 degrees from a dead centre, within 5x the target.
+        let transmission = s["min_transmission_deg"].as_f64().expect("transmission");
+        assert!((10.0..=90.0).contains(&transmission), "{transmission}");
+        let extent = s["extent_ratio"].as_f64().expect("extent");
+        assert!((1.0..=5.0).contains(&extent), "{extent}");
+        assert!(s["min_link_length"].as_f64().expect("shortest link") > 0.0);
     }
+    assert!(json.get("front").is_none(), "front only with --front");
+    assert!(json["counts"]["rejected"]["locked"].as_u64().is_some());
     for key in ["retrieval_s", "stage1_s", "stage2_s", "total_s"] {
         let v = json["timings"][key]
             .as_f64()
@@ -397,4 +405,74 @@ fn synth_max_layers_implies_manufacturable_and_fails_clearly() {
         stderr.contains("solutions checked") && stderr.contains("at most 1 layer"),
         "{stderr}"
     );
+}
+
+#[test]
+fn synth_front_units_and_limits() {
+    let out = scratch().join("front-out");
+    let output = run_ok(&mut synth(
+        &example("heart.csv"),
+        &out,
+        &[
+            "--json",
+            "--front",
+            "--units",
+            "mm",
+            "--max-extent",
+            "6",
+            "--min-transmission",
+            "12",
+        ],
+    ));
+    let json: Value = serde_json::from_slice(&output.stdout).expect("stdout is one JSON");
+    let front = json["front"].as_array().expect("a front list");
+    assert!(front.len() >= 2, "front of {} entries", front.len());
+    let joints: Vec<u64> = front
+        .iter()
+        .map(|e| e["joints"].as_u64().unwrap())
+        .collect();
+    assert!(joints.windows(2).all(|w| w[0] < w[1]), "{joints:?}");
+    for entry in solutions(&json).iter().chain(front) {
+        assert_eq!(entry["mechanism"]["units"], "mm");
+        assert!(entry["extent_ratio"].as_f64().unwrap() <= 6.0);
+        assert!(entry["min_transmission_deg"].as_f64().unwrap() >= 12.0);
+        let mechanism =
+            Mechanism::from_json_str(&entry["mechanism"].to_string(), "front entry").unwrap();
+        assert_runs_without_locking(&mechanism, "front entry");
+    }
+    for entry in front {
+        let n = entry["joints"].as_u64().unwrap();
+        let class = entry["class"].as_str().expect("a class name");
+        if n == 5 {
+            assert_eq!(class, "four-bar");
+        }
+        assert!(out.join(format!("front-{n}-joints.json")).exists());
+    }
+    // The text table names the front's entries plainly.
+    let text = run_ok(&mut synth(
+        &example("heart.csv"),
+        &scratch().join("front-text"),
+        &["--front", "--max-extent", "6"],
+    ));
+    let stdout = String::from_utf8_lossy(&text.stdout);
+    assert!(stdout.contains("best "), "{stdout}");
+}
+
+#[test]
+fn synth_refuses_out_of_range_limits() {
+    for (args, needle, code) in [
+        (&["--min-transmission", "70"][..], "min_transmission", 1),
+        (&["--max-extent", "0.5"][..], "max_extent", 1),
+        (&["--min-link", "-2"][..], "min_link", 1),
+        (&["--ground-box", "3,0,1,1"][..], "ground_box", 1),
+        (&["--ground-box", "1,2,3"][..], "four numbers", 2),
+        (&["--units", "milli metres"][..], "units", 1),
+    ] {
+        let out = scratch().join("bad-limits");
+        let output = synth(&example("heart.csv"), &out, args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(code), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
 }

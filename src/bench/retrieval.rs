@@ -248,6 +248,7 @@ pub fn test_query(atlas: &Atlas, index: usize, full: bool, seed: u64) -> anyhow:
         target: target.points.clone(),
         closed: full,
         max_joints: None,
+        min_joints: None,
         allow_mirror: true,
         exclude_test_split: false,
     })

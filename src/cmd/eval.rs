@@ -54,6 +54,13 @@ struct CurveLine<'a> {
     closed: bool,
     max_joints: Option<usize>,
     retriever: String,
+    /// The best solution's smallest transmission angle, degrees.
+    min_transmission_deg: f64,
+    /// The best solution's extent ratio.
+    extent_ratio: f64,
+    /// With `--front`: the best run's front as `(joints, cd, od)`, scaled like `cd`/`od`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    front: Option<Vec<(usize, f64, f64)>>,
 }
 
 #[derive(Serialize)]
@@ -86,6 +93,7 @@ struct Sweep {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    args.knobs.options().validate()?;
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
     let (suite_name, curves, normalised, exclude_test) = load_suite(&args, &atlas)?;
     let mut options = args.knobs.options();
@@ -214,6 +222,7 @@ fn run_suite(
         let target =
             linksmith_synth::Target::new(&curve.name, curve.points.clone(), curve.closed, 7)?;
         let mut best: Option<linksmith_synth::Solution> = None;
+        let mut best_front: Vec<linksmith_synth::Solution> = Vec::new();
         for run in 0..args.runs.max(1) {
             options.seed = args.knobs.seed + run as u64;
             match run_synthesis(&target, atlas, retrievers, options) {
@@ -225,6 +234,7 @@ fn run_suite(
                             .is_none_or(|b| s.cd_normalized < b.cd_normalized);
                         if better {
                             best = Some(s);
+                            best_front = result.front;
                         }
                     }
                 }
@@ -280,6 +290,20 @@ fn run_suite(
                     .for_target(atlas, target.closed)?
                     .name()
                     .to_string(),
+                min_transmission_deg: best.min_transmission_deg,
+                extent_ratio: best.extent_ratio,
+                front: options.front.then(|| {
+                    best_front
+                        .iter()
+                        .map(|s| {
+                            if normalised {
+                                (s.joints(), s.cd_normalized, s.od_normalized)
+                            } else {
+                                (s.joints(), s.cd, s.od)
+                            }
+                        })
+                        .collect()
+                }),
             })?;
         } else {
             println!(

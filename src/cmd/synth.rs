@@ -55,6 +55,10 @@ pub struct Args {
     /// With `--manufacturable` (implied): only solutions needing at most this many layers.
     #[arg(long)]
     pub max_layers: Option<usize>,
+    /// Units of the target's coordinates (mm, cm, m, in, ...), written into every solution
+    /// (`"units"`) and used by `linksmith build` [default: unitless].
+    #[arg(long)]
+    pub units: Option<String>,
     #[command(flatten)]
     pub knobs: Knobs,
 }
@@ -117,6 +121,56 @@ pub struct Knobs {
     /// (deterministically), to explore other local optima.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Smallest transmission angle in degrees (0..60) that any dyad may reach anywhere in the
+    /// motion (0 = collinear links, a dead centre); every solution is certified to turn
+    /// through its whole range in any case [default: 10].
+    #[arg(long, value_name = "DEG")]
+    pub min_transmission: Option<f64>,
+    /// Largest extent: the box holding every joint over the whole motion has a diagonal at
+    /// most K times the target's box diagonal [default: 5].
+    #[arg(long, value_name = "K", conflicts_with = "no_max_extent")]
+    pub max_extent: Option<f64>,
+    /// No limit on the extent.
+    #[arg(long)]
+    pub no_max_extent: bool,
+    /// Every fixed pivot inside this box, in the target's units: `x0,y0,x1,y1`.
+    #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = parse_box, allow_hyphen_values = true)]
+    pub ground_box: Option<[f64; 4]>,
+    /// No link shorter than this, in the target's units.
+    #[arg(long, value_name = "L")]
+    pub min_link: Option<f64>,
+    /// Also return the joints-versus-error front: the best verified solution at each joint
+    /// count (best four-bar, six-bar, ...), from the same run.
+    #[arg(long)]
+    pub front: bool,
+}
+
+/// `x0,y0,x1,y1` as four numbers.
+fn parse_box(text: &str) -> Result<[f64; 4], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("expected four numbers x0,y0,x1,y1, got {text:?} ({e})"))?;
+    <[f64; 4]>::try_from(values).map_err(|v| {
+        format!(
+            "expected four numbers x0,y0,x1,y1, got {} in {text:?}",
+            v.len()
+        )
+    })
+}
+
+/// A plain name for the best mechanism with `joints` joints ("four-bar" for 5: a four-bar
+/// with a coupler point, "six-bar" for 7, ...).
+pub fn class_name(joints: usize) -> String {
+    match joints {
+        5 => "four-bar".into(),
+        7 => "six-bar".into(),
+        9 => "eight-bar".into(),
+        11 => "ten-bar".into(),
+        13 => "twelve-bar".into(),
+        n => format!("{n}-joint linkage"),
+    }
 }
 
 impl Knobs {
@@ -150,6 +204,15 @@ impl Knobs {
             od_weight: self.od_weight.unwrap_or(base.od_weight),
             chamfer_smoothing: self.chamfer_smoothing.unwrap_or(base.chamfer_smoothing),
             seed: self.seed,
+            min_transmission_deg: self.min_transmission.unwrap_or(base.min_transmission_deg),
+            max_extent: if self.no_max_extent {
+                None
+            } else {
+                self.max_extent.or(base.max_extent)
+            },
+            ground_box: self.ground_box,
+            min_link: self.min_link,
+            front: self.front,
             ..base
         }
     }
@@ -167,6 +230,15 @@ struct JsonSolution {
     mirrored: bool,
     /// Objective after each BFGS iteration (working frame), both stages.
     history: Vec<f64>,
+    /// Smallest transmission angle over the motion and every dyad, degrees (0 = collinear).
+    min_transmission_deg: f64,
+    /// Box of every joint over the motion, diagonal / the target box's diagonal.
+    extent_ratio: f64,
+    /// Shortest link, in the target's units.
+    min_link_length: f64,
+    /// What it is, for front entries ("four-bar", "six-bar", ...).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    class: Option<String>,
     /// Layers needed to build it (only with `--manufacturable`).
     #[serde(skip_serializing_if = "Option::is_none")]
     layers: Option<usize>,
@@ -187,6 +259,9 @@ struct JsonOutput<'a> {
     target: &'a str,
     closed: bool,
     solutions: Vec<JsonSolution>,
+    /// With `--front`: the best solution at each joint count, fewest joints first.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    front: Option<Vec<JsonSolution>>,
     timings: linksmith_synth::Timings,
     counts: linksmith_synth::StageCounts,
     options: &'a SynthesisOptions,
@@ -218,7 +293,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(solutions) = args.solutions {
         options.solutions = solutions;
     }
-    anyhow::ensure!(options.solutions >= 1, "--solutions must be at least 1");
+    options.units = args.units.clone();
+    options.validate()?;
     let manufacturable = args.manufacturable || args.max_layers.is_some();
     if let Some(0) = args.max_layers {
         anyhow::bail!("--max-layers must be at least 1");
@@ -305,24 +381,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map(|(rank, s)| {
                 let info = layers.as_ref().map(|l| &l[rank]);
                 JsonSolution {
-                    mechanism: s.mechanism.to_json_value(),
-                    cd: s.cd,
-                    od: s.od,
-                    cd_normalized: s.cd_normalized,
-                    od_normalized: s.od_normalized,
-                    joints: s.joints(),
-                    atlas_index: s.atlas_index,
-                    mirrored: s.mirrored,
-                    history: s.history.clone(),
                     layers: info.map(|i| i.layering.layers),
                     layering_verified: info.map(|i| i.verified),
+                    ..json_solution(s, None)
                 }
             })
             .collect();
+        let front = options.front.then(|| {
+            result
+                .front
+                .iter()
+                .map(|s| json_solution(s, Some(class_name(s.joints()))))
+                .collect()
+        });
         print_json(&JsonOutput {
             target: &name,
             closed: target.closed,
             solutions,
+            front,
             timings: result.timings,
             counts: result.counts,
             options: &options,
@@ -337,6 +413,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     eprintln!("wrote {}", out_dir.display());
     Ok(())
+}
+
+fn json_solution(s: &Solution, class: Option<String>) -> JsonSolution {
+    JsonSolution {
+        mechanism: s.mechanism.to_json_value(),
+        cd: s.cd,
+        od: s.od,
+        cd_normalized: s.cd_normalized,
+        od_normalized: s.od_normalized,
+        joints: s.joints(),
+        atlas_index: s.atlas_index,
+        mirrored: s.mirrored,
+        history: s.history.clone(),
+        min_transmission_deg: s.min_transmission_deg,
+        extent_ratio: s.extent_ratio,
+        min_link_length: s.min_link_length,
+        class,
+        layers: None,
+        layering_verified: None,
+    }
 }
 
 /// The best `wanted` solutions (best first) that have a layering, with it, and how many
@@ -439,18 +535,42 @@ fn synthesis_report(
         })
         .collect();
     let overlay = closed_loop(target.raw.clone(), target.closed);
+    let view = |title: String, s: &Solution, layers: Option<usize>| linksmith_viz::SolutionView {
+        title,
+        mechanism: s.mechanism.clone(),
+        angles: s.mechanism.crank_angle_range(),
+        chamfer_distance: s.cd,
+        ordered_distance: s.od,
+        layers,
+        target_overlay: overlay.clone(),
+    };
     let solutions = result
         .solutions
         .iter()
         .enumerate()
-        .map(|(rank, s)| linksmith_viz::SolutionView {
-            title: format!("solution {}: {} joints", rank + 1, s.joints()),
-            mechanism: s.mechanism.clone(),
-            angles: s.mechanism.crank_angle_range(),
-            chamfer_distance: s.cd,
-            ordered_distance: s.od,
-            layers: layers.map(|l| l[rank].layering.layers),
-            target_overlay: overlay.clone(),
+        .map(|(rank, s)| {
+            view(
+                format!(
+                    "solution {}: {} joints, transmission ≥ {:.1}°, extent {:.2}×",
+                    rank + 1,
+                    s.joints(),
+                    s.min_transmission_deg,
+                    s.extent_ratio
+                ),
+                s,
+                layers.map(|l| l[rank].layering.layers),
+            )
+        })
+        .collect();
+    let front = result
+        .front
+        .iter()
+        .map(|s| {
+            view(
+                format!("best {} ({} joints)", class_name(s.joints()), s.joints()),
+                s,
+                None,
+            )
         })
         .collect();
     let t = result.timings;
@@ -477,6 +597,7 @@ fn synthesis_report(
         settings,
         timings,
         animation_frames: 0,
+        front,
     }
 }
 
@@ -578,6 +699,15 @@ fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> anyho
         let svg = solution_svg(solution, target);
         write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
     }
+    for solution in &result.front {
+        let stem = format!("front-{}-joints", solution.joints());
+        write_atomic(
+            &dir.join(format!("{stem}.json")),
+            solution.mechanism.to_json_pretty().as_bytes(),
+        )?;
+        let svg = solution_svg(solution, target);
+        write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
+    }
     Ok(())
 }
 
@@ -621,13 +751,15 @@ fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[Layer
         target.scale
     );
     println!(
-        "{:>3}  {:>6}  {:>11}  {:>11}  {:>9}  {:>9}  {:>21}  {:>8}{}",
+        "{:>3}  {:>6}  {:>11}  {:>11}  {:>9}  {:>9}  {:>7}  {:>6}  {:>21}  {:>8}{}",
         "#",
         "joints",
         "CD",
         "OD",
         "CD/scale",
         "OD/scale²",
+        "trans°",
+        "extent",
         "crank range (rad)",
         "atlas",
         if layers.is_some() { "  layers" } else { "" }
@@ -643,18 +775,33 @@ fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[Layer
             )
         });
         println!(
-            "{:>3}  {:>6}  {:>11.5e}  {:>11.5e}  {:>9.5}  {:>9.5}  {:>10.4} {:>10.4}  {:>8}{}",
+            "{:>3}  {:>6}  {:>11.5e}  {:>11.5e}  {:>9.5}  {:>9.5}  {:>7.1}  {:>6.2}  {:>10.4} {:>10.4}  {:>8}{}",
             rank + 1,
             s.joints(),
             s.cd,
             s.od,
             s.cd_normalized,
             s.od_normalized,
+            s.min_transmission_deg,
+            s.extent_ratio,
             a,
             b,
             s.atlas_index,
             layer_column
         );
+    }
+    if !result.front.is_empty() {
+        println!("front (best solution at each joint count):");
+        for s in &result.front {
+            println!(
+                "  best {:<18} CD/scale {:>9.5}  OD/scale² {:>9.5}  trans {:>5.1}°  extent {:>5.2}",
+                format!("{} ({} joints)", class_name(s.joints()), s.joints()),
+                s.cd_normalized,
+                s.od_normalized,
+                s.min_transmission_deg,
+                s.extent_ratio
+            );
+        }
     }
     let t = result.timings;
     println!(

@@ -37,6 +37,10 @@ use crate::topology::{Topology, random_topology};
 pub const CHUNK_SIZE: usize = 1024;
 /// Crank steps of the final full-turn check (`linspace(0, 2 pi, 2000)`).
 pub const FULL_STEPS: usize = 2000;
+/// What the generator accepts, by revision: 2 certifies the full turn between the check
+/// angles (revision 1 checked the angles only). Part of the default atlas's directory name,
+/// so a cached atlas of another revision is not reused.
+pub const GENERATOR_REVISION: u32 = 2;
 const COARSE: usize = 10;
 const FINE: usize = 200;
 
@@ -280,6 +284,17 @@ impl Worker {
         )
         .is_full()
         {
+            stats.locked += 1;
+            return None;
+        }
+        // A dyad can pass a dead centre between two of the check angles: certify the whole
+        // turn (cheap for the few mechanisms that reach this point).
+        if !linksmith_kin::turns_fully(
+            &linkage,
+            mechanism.positions(),
+            [0.0, std::f64::consts::TAU],
+            &self.paths,
+        ) {
             stats.locked += 1;
             return None;
         }

@@ -47,18 +47,18 @@ pub use error::{Error, Result};
 pub use generate::{
     GenerateOptions, GenerateProgress, GenerateSummary, SHARDS_DIR, STATE_FILE, generate,
 };
-pub use generator::{CHUNK_SIZE, CRANK_PIVOT, CRANK_TIP, FULL_STEPS};
+pub use generator::{CHUNK_SIZE, CRANK_PIVOT, CRANK_TIP, FULL_STEPS, GENERATOR_REVISION};
 pub use import::{IMPORT_SHARD_SIZE, ImportSummary, import_links};
 pub use manifest::{FORMAT_VERSION, JointStatistics, Manifest, Statistics};
 pub use shape::CurveFrame;
 pub use split::{Split, split_of};
 
 /// Where the default atlas lives: `$LINKSMITH_ATLAS` if set, else
-/// `$XDG_CACHE_HOME/linksmith/atlas-default-v{FORMAT_VERSION}`, else
-/// `~/.cache/linksmith/atlas-default-v{FORMAT_VERSION}`, else that name under the current
-/// directory.
+/// `$XDG_CACHE_HOME/linksmith/atlas-default-v{FORMAT_VERSION}-r{GENERATOR_REVISION}`, else
+/// `~/.cache/linksmith/atlas-default-v{FORMAT_VERSION}-r{GENERATOR_REVISION}`, else that name
+/// under the current directory.
 pub fn default_atlas_dir() -> PathBuf {
-    let name = format!("atlas-default-v{FORMAT_VERSION}");
+    let name = format!("atlas-default-v{FORMAT_VERSION}-r{GENERATOR_REVISION}");
     let non_empty = |key: &str| std::env::var_os(key).filter(|v| !v.is_empty());
     if let Some(dir) = non_empty("LINKSMITH_ATLAS") {
         return PathBuf::from(dir);

@@ -24,6 +24,8 @@
 //!   mechanism over all angles); [`value_and_gradient`] wraps both around a loss closure.
 //! - [`Batch`] with [`simulate_batch`], [`simulate_batch_map`] and [`gradient_batch`]: many mechanisms of any sizes,
 //!   in parallel over mechanisms with rayon or sequentially, with identical results.
+//! - [`check_motion`]: certifies that a mechanism turns through its whole range with no dead
+//!   centre between samples, its smallest transmission angle and its bounding box.
 //!
 //! ```
 //! use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
@@ -44,6 +46,7 @@
 #![deny(missing_docs)]
 
 mod batch;
+pub mod certify;
 mod linkage;
 pub mod random;
 mod solver;
@@ -51,6 +54,7 @@ mod solver;
 pub use batch::{
     Batch, BatchItem, Parallelism, gradient_batch, simulate_batch, simulate_batch_map,
 };
+pub use certify::{MotionCheck, check_motion, turns_fully};
 pub use linkage::Linkage;
 pub use solver::{
     Adjoint, Assembly, CrankAngles, Lock, Trajectories, backward, simulate, value_and_gradient,

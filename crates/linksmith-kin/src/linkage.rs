@@ -83,6 +83,16 @@ impl Linkage {
         self.target
     }
 
+    /// Every dyad in solve order as `[k, i, j]`: joint `k` placed from joints `i` and `j`.
+    pub fn dyads(&self) -> impl ExactSizeIterator<Item = [usize; 3]> + '_ {
+        self.steps.iter().map(|step| step.joints)
+    }
+
+    /// Whether `joint` is fixed to the frame.
+    pub fn is_ground(&self, joint: usize) -> bool {
+        self.ground.binary_search(&joint).is_ok()
+    }
+
     /// `[pivot, tip]` of the crank.
     pub fn crank(&self) -> [usize; 2] {
         [self.pivot, self.tip]

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use linksmith_atlas::{Atlas, Split};
+use linksmith_atlas::Atlas;
 use linksmith_retrieve::{Candidate, Error as RetrieveError, Query, Retriever};
 
 use crate::checkpoint::Encoder;
@@ -103,11 +103,7 @@ impl Retriever for LearnedRetriever {
             ));
         }
         let (queries, mirrored) = self.encoder.embed_query(curve, closed, query.allow_mirror);
-        let max_joints = query.max_joints.unwrap_or(usize::MAX);
-        let keep = |row: usize| {
-            atlas.joint_count(row) <= max_joints
-                && !(query.exclude_test_split && atlas.split(row) == Split::Test)
-        };
+        let keep = |row: usize| query.eligible(atlas, row);
         let hits = self.index.search(&queries, count, &keep);
         if hits.is_empty() && count > 0 {
             return Err(RetrieveError::NothingEligible {

@@ -143,6 +143,7 @@ fn tiny_model_retrieves_its_training_curves_and_checkpoints_round_trip() {
             target: curve,
             closed: true,
             max_joints: None,
+            min_joints: None,
             allow_mirror: false,
             exclude_test_split: false,
         };

@@ -188,6 +188,12 @@ impl Mechanism {
         Self::new(spec)
     }
 
+    /// The same mechanism with other units (`mm`, `cm`, `in`, ...; `None`: unitless).
+    pub fn with_units(mut self, units: Option<String>) -> Self {
+        self.spec.units = units;
+        self
+    }
+
     /// The same mechanism with another name.
     pub fn with_name(mut self, name: Option<String>) -> Self {
         self.spec.name = name;

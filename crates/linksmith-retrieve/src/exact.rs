@@ -211,12 +211,7 @@ impl Retriever for ExactRetriever {
         }
         let mut plan = Plan::new(self.resolution);
         let spectra = self.query_spectra(query, &mut plan);
-        let eligible = |index: usize| {
-            query
-                .max_joints
-                .is_none_or(|m| atlas.joint_count(index) <= m)
-                && !(query.exclude_test_split && atlas.split(index) == linksmith_atlas::Split::Test)
-        };
+        let eligible = |index: usize| query.eligible(atlas, index);
 
         // Pass 1: lower bounds for every eligible curve, in parallel chunks.
         const CHUNK: usize = 4096;

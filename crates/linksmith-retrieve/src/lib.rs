@@ -38,10 +38,23 @@ pub struct Query {
     pub closed: bool,
     /// Only mechanisms with at most this many joints.
     pub max_joints: Option<usize>,
+    /// Only mechanisms with at least this many joints (with `max_joints`, one joint class:
+    /// how the synthesis front retrieves the best four-bars, six-bars, ...).
+    pub min_joints: Option<usize>,
     /// Also match mirror images (a mirrored mechanism traces the mirrored path).
     pub allow_mirror: bool,
     /// Skip mechanisms of the atlas's test split (when evaluating on held-out curves).
     pub exclude_test_split: bool,
+}
+
+impl Query {
+    /// Whether atlas entry `index` passes the query's joint-count and split filters.
+    pub fn eligible(&self, atlas: &Atlas, index: usize) -> bool {
+        let joints = atlas.joint_count(index);
+        self.max_joints.is_none_or(|m| joints <= m)
+            && self.min_joints.is_none_or(|m| joints >= m)
+            && !(self.exclude_test_split && atlas.split(index) == linksmith_atlas::Split::Test)
+    }
 }
 
 /// One retrieved atlas entry.
@@ -78,6 +91,7 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 pub trait Retriever: Send + Sync {
     /// A short name for reports ("exact", "learned").
     fn name(&self) -> &str;
-    /// The best `count` candidates, best first.
+    /// The best `count` candidates, best first, among atlas entries that [`Query::eligible`]
+    /// accepts.
     fn retrieve(&self, atlas: &Atlas, query: &Query, count: usize) -> Result<Vec<Candidate>>;
 }

@@ -4,6 +4,9 @@
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
+    /// An option is out of range.
+    #[error("invalid option: {0}")]
+    Options(String),
     /// The target curve is unusable.
     #[error("invalid target: {0}")]
     Target(String),

@@ -15,13 +15,14 @@
 pub mod bfgs;
 mod error;
 pub mod objective;
+pub mod penalty;
 mod pipeline;
 pub mod score;
 mod target;
 
 pub use error::{Error, Result};
 pub use pipeline::{
-    CandidateView, Event, Solution, StageCounts, SynthesisOptions, SynthesisResult, Timings,
-    synthesize,
+    CandidateView, DEFAULT_MAX_EXTENT, DEFAULT_MIN_TRANSMISSION_DEG, Event, Rejections, Solution,
+    StageCounts, SynthesisOptions, SynthesisResult, Timings, synthesize,
 };
 pub use target::{TARGET_POINTS, Target};

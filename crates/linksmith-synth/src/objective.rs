@@ -24,6 +24,8 @@ use std::f64::consts::TAU;
 use linksmith_curve::OrderedDistancePlan;
 use linksmith_kin::{Adjoint, CrankAngles, Linkage, Trajectories, backward, simulate};
 
+use crate::penalty::Penalties;
+
 /// Points of the ordered-distance comparison per target point.
 pub const OD_OVERSAMPLING: usize = 5;
 
@@ -60,6 +62,8 @@ pub struct Problem<'a> {
     od_weight: f64,
     chamfer_smoothing: f64,
     fixed_angles: Option<CrankAngles>,
+    penalties: Penalties,
+    edges: &'a [[usize; 2]],
 }
 
 /// Reusable buffers for [`Problem::evaluate`].
@@ -105,6 +109,8 @@ pub struct ObjectiveParts {
     pub chamfer: f64,
     /// Ordered distance without the `2 pi` factor.
     pub ordered_raw: f64,
+    /// Buildability penalties ([`Penalties`]), 0 inside every limit.
+    pub penalty: f64,
 }
 
 impl<'a> Problem<'a> {
@@ -138,7 +144,17 @@ impl<'a> Problem<'a> {
             od_weight: options.od_weight,
             chamfer_smoothing: options.chamfer_smoothing,
             fixed_angles,
+            penalties: Penalties::default(),
+            edges: &[],
         }
+    }
+
+    /// The same problem with buildability penalties (`edges`: the mechanism's links, for the
+    /// shortest-link term).
+    pub fn with_penalties(mut self, penalties: Penalties, edges: &'a [[usize; 2]]) -> Self {
+        self.penalties = penalties;
+        self.edges = edges;
+        self
     }
 
     /// Number of variables.
@@ -160,7 +176,7 @@ impl<'a> Problem<'a> {
         scratch: &mut Scratch,
     ) -> Option<f64> {
         self.evaluate_parts(x, gradient, scratch)
-            .map(|parts| parts.chamfer + self.od_weight * parts.ordered_raw)
+            .map(|parts| parts.chamfer + self.od_weight * parts.ordered_raw + parts.penalty)
     }
 
     /// Like [`Self::evaluate`], returning the two terms.
@@ -247,9 +263,21 @@ impl<'a> Problem<'a> {
             )
         };
         let Some(gradient) = gradient else {
+            let penalty = if self.penalties.is_empty() {
+                0.0
+            } else {
+                self.penalties.evaluate(
+                    self.linkage,
+                    &scratch.positions,
+                    self.edges,
+                    &scratch.paths,
+                    None,
+                )
+            };
             return Some(ObjectiveParts {
                 chamfer,
                 ordered_raw,
+                penalty,
             });
         };
         for (total, g) in scratch
@@ -277,6 +305,17 @@ impl<'a> Problem<'a> {
         }
         scratch.position_gradient.clear();
         scratch.position_gradient.resize(n, [0.0; 2]);
+        let penalty = if self.penalties.is_empty() {
+            0.0
+        } else {
+            self.penalties.evaluate(
+                self.linkage,
+                &scratch.positions,
+                self.edges,
+                &scratch.paths,
+                Some((&mut scratch.adjoint, &mut scratch.position_gradient)),
+            )
+        };
         backward(
             self.linkage,
             &scratch.positions,
@@ -310,6 +349,7 @@ impl<'a> Problem<'a> {
         Some(ObjectiveParts {
             chamfer,
             ordered_raw,
+            penalty,
         })
     }
 }
@@ -597,6 +637,10 @@ mod tests {
     use rand::SeedableRng;
 
     fn check_gradient(closed: bool, seed: u64) {
+        check_gradient_with(closed, seed, false);
+    }
+
+    fn check_gradient_with(closed: bool, seed: u64, penalised: bool) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mechanism = random_mechanism(
             &mut rng,
@@ -637,6 +681,21 @@ mod tests {
                 chamfer_smoothing: 0.01,
             },
         );
+        // Limits that every term violates somewhere: a strict transmission barrier, a box
+        // smaller than the motion, a ground box around one corner, long shortest links.
+        let problem = if penalised {
+            problem.with_penalties(
+                crate::penalty::Penalties {
+                    transmission_cos: Some(0.3),
+                    max_extent: Some(0.3),
+                    ground_box: Some([-0.1, -0.1, 0.1, 0.1]),
+                    min_link: Some(0.8),
+                },
+                mechanism.edges(),
+            )
+        } else {
+            problem
+        };
         let mut x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
         if !closed {
             x.extend([0.2, 4.0]);
@@ -644,6 +703,10 @@ mod tests {
         let mut scratch = Scratch::new(target.len());
         let mut gradient = vec![0.0; problem.dimension()];
         let _ = &target;
+        if penalised {
+            let parts = problem.evaluate_parts(&x, None, &mut scratch).unwrap();
+            assert!(parts.penalty > 0.0, "the penalties must be active");
+        }
         problem
             .evaluate(&x, Some(&mut gradient), &mut scratch)
             .unwrap();
@@ -672,6 +735,14 @@ mod tests {
     fn gradient_matches_finite_differences_closed() {
         for seed in 0..4 {
             check_gradient(true, seed);
+        }
+    }
+
+    #[test]
+    fn gradient_with_every_penalty_active_matches_finite_differences() {
+        for seed in 0..3 {
+            check_gradient_with(true, seed, true);
+            check_gradient_with(false, seed, true);
         }
     }
 

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use linksmith_atlas::Atlas;
 use linksmith_curve::{RegistrationOptions, Similarity, register, resample};
-use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
+use linksmith_kin::{CrankAngles, Linkage, Trajectories, check_motion, simulate};
 use linksmith_mech::Mechanism;
 use linksmith_retrieve::{Query, Retriever};
 use rayon::prelude::*;
@@ -15,6 +15,7 @@ use serde::Serialize;
 use crate::bfgs::{self, BfgsOptions, State};
 use crate::error::{Error, Result};
 use crate::objective::{ObjectiveOptions, Problem, Scratch};
+use crate::penalty::Penalties;
 use crate::score::score;
 use crate::target::Target;
 
@@ -60,7 +61,40 @@ pub struct SynthesisOptions {
     /// starting position (deterministically from this seed and the atlas index), so
     /// repeated runs explore different local optima.
     pub seed: u64,
+    /// Smallest transmission angle (degrees, 0..90) any dyad of a returned mechanism may
+    /// reach anywhere in its motion (0 = collinear links, a dead centre). Every returned
+    /// mechanism is certified to turn through its whole range; with a positive value the
+    /// objective also keeps candidates away from it.
+    #[serde(default)]
+    pub min_transmission_deg: f64,
+    /// Largest extent ratio: the diagonal of the box holding every joint over the whole
+    /// motion, divided by the diagonal of the target's box.
+    #[serde(default)]
+    pub max_extent: Option<f64>,
+    /// `[x0, y0, x1, y1]` in the target's units: every fixed pivot inside this box.
+    #[serde(default)]
+    pub ground_box: Option<[f64; 4]>,
+    /// Shortest allowed link, in the target's units.
+    #[serde(default)]
+    pub min_link: Option<f64>,
+    /// Also return the joints-versus-error front: the best verified solution at each joint
+    /// count the atlas offers (with its own retrieval and refinement budget per class).
+    #[serde(default)]
+    pub front: bool,
+    /// Units of the target's coordinates (`mm`, `cm`, `in`, ...), carried into every
+    /// returned mechanism; `None`: unitless.
+    #[serde(default)]
+    pub units: Option<String>,
 }
+
+/// Default smallest transmission angle, degrees (measured trade-off: docs/RESULTS.md).
+pub const DEFAULT_MIN_TRANSMISSION_DEG: f64 = 10.0;
+/// Default largest extent ratio (measured trade-off: docs/RESULTS.md).
+pub const DEFAULT_MAX_EXTENT: f64 = 5.0;
+/// Retrieval, re-ranking and stage-2 budget of each joint class of the front.
+const FRONT_RETRIEVE: usize = 100;
+const FRONT_RERANK: usize = 12;
+const FRONT_KEEP: usize = 3;
 
 impl Default for SynthesisOptions {
     fn default() -> Self {
@@ -80,6 +114,12 @@ impl Default for SynthesisOptions {
             bfgs: BfgsOptions::default(),
             exclude_test_split: false,
             seed: 0,
+            min_transmission_deg: DEFAULT_MIN_TRANSMISSION_DEG,
+            max_extent: Some(DEFAULT_MAX_EXTENT),
+            ground_box: None,
+            min_link: None,
+            front: false,
+            units: None,
         }
     }
 }
@@ -95,6 +135,81 @@ impl SynthesisOptions {
             chamfer_smoothing: 0.0,
             ..Self::default()
         }
+    }
+
+    /// Checks every value before any work, naming the option and its range.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |message: String| Err(Error::Options(message));
+        for (name, value) in [
+            ("retrieve", self.retrieve),
+            ("rerank", self.rerank),
+            ("keep", self.keep),
+            ("solutions", self.solutions),
+        ] {
+            if value == 0 {
+                return bad(format!("{name} must be at least 1"));
+            }
+        }
+        const MAX_STEPS: usize = 100_000;
+        for (name, value) in [
+            ("stage1_steps", self.stage1_steps),
+            ("stage2_steps", self.stage2_steps),
+        ] {
+            if !(8..=MAX_STEPS).contains(&value) {
+                return bad(format!("{name} must be in 8..={MAX_STEPS}, got {value}"));
+            }
+        }
+        if let Some(m) = self.max_joints
+            && !(4..=linksmith_mech::MAX_JOINTS).contains(&m)
+        {
+            return bad(format!(
+                "max_joints must be in 4..={}, got {m}",
+                linksmith_mech::MAX_JOINTS
+            ));
+        }
+        for (name, value) in [
+            ("od_weight", self.od_weight),
+            ("chamfer_smoothing", self.chamfer_smoothing),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return bad(format!("{name} must be a finite number >= 0, got {value}"));
+            }
+        }
+        if !(0.0..=60.0).contains(&self.min_transmission_deg) {
+            return bad(format!(
+                "min_transmission must be in 0..=60 degrees, got {}",
+                self.min_transmission_deg
+            ));
+        }
+        if let Some(k) = self.max_extent
+            && !(k.is_finite() && k >= 1.0)
+        {
+            return bad(format!(
+                "max_extent must be a finite ratio >= 1 (the traced path alone fills the target's box), got {k}"
+            ));
+        }
+        if let Some([x0, y0, x1, y1]) = self.ground_box
+            && !([x0, y0, x1, y1].iter().all(|v| v.is_finite()) && x0 < x1 && y0 < y1)
+        {
+            return bad(format!(
+                "ground_box must be finite x0,y0,x1,y1 with x0 < x1 and y0 < y1, got {x0},{y0},{x1},{y1}"
+            ));
+        }
+        if let Some(l) = self.min_link
+            && !(l.is_finite() && l > 0.0)
+        {
+            return bad(format!("min_link must be a positive length, got {l}"));
+        }
+        if let Some(units) = &self.units
+            && (units.is_empty()
+                || units.len() > 16
+                || !units.chars().all(|c| c.is_ascii_alphanumeric()))
+        {
+            return bad(format!(
+                "units must be a short unit name such as mm, cm, m or in, got {units:?}"
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -130,6 +245,13 @@ pub struct Solution {
     pub mirrored: bool,
     /// Objective after each BFGS iteration (both stages).
     pub history: Vec<f64>,
+    /// Smallest transmission angle over the motion and every dyad, degrees (0..90),
+    /// certified between the check samples.
+    pub min_transmission_deg: f64,
+    /// Diagonal of the box holding every joint over the motion / the target box's diagonal.
+    pub extent_ratio: f64,
+    /// Shortest link, in the target's units.
+    pub min_link_length: f64,
 }
 
 impl Solution {
@@ -163,6 +285,9 @@ pub struct SynthesisResult {
     pub candidates: Vec<CandidateView>,
     /// How many candidates each stage worked on.
     pub counts: StageCounts,
+    /// With [`SynthesisOptions::front`]: the best verified solution at each joint count,
+    /// fewest joints first.
+    pub front: Vec<Solution>,
 }
 
 /// Candidate counts per stage.
@@ -176,6 +301,52 @@ pub struct StageCounts {
     pub stage2: usize,
     /// Passed the final 2000-step check.
     pub verified: usize,
+    /// Refined candidates refused by the final check, by reason.
+    pub rejected: Rejections,
+}
+
+/// Why refined candidates were refused by the final check.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Rejections {
+    /// Locked at a check angle, or passed a dead centre between check angles.
+    pub locked: usize,
+    /// A dyad came closer to collinear than the smallest transmission angle.
+    pub transmission: usize,
+    /// The motion's box exceeded the largest extent.
+    pub extent: usize,
+    /// A fixed pivot lay outside the ground box.
+    pub ground_box: usize,
+    /// A link was shorter than the shortest link allowed.
+    pub min_link: usize,
+}
+
+impl Rejections {
+    fn add(&mut self, other: &Rejections) {
+        self.locked += other.locked;
+        self.transmission += other.transmission;
+        self.extent += other.extent;
+        self.ground_box += other.ground_box;
+        self.min_link += other.min_link;
+    }
+
+    fn describe(&self) -> String {
+        let parts: Vec<String> = [
+            ("locked or passed a dead centre", self.locked),
+            ("below the smallest transmission angle", self.transmission),
+            ("beyond the largest extent", self.extent),
+            ("a fixed pivot outside the ground box", self.ground_box),
+            ("a link shorter than the shortest allowed", self.min_link),
+        ]
+        .iter()
+        .filter(|(_, n)| *n > 0)
+        .map(|(what, n)| format!("{n} {what}"))
+        .collect();
+        if parts.is_empty() {
+            "none refused".into()
+        } else {
+            parts.join(", ")
+        }
+    }
 }
 
 /// Progress events for a caller's progress bar.
@@ -203,6 +374,66 @@ struct Seed {
     state: State,
 }
 
+/// The buildability limits of a run in both frames: the working frame for the objective's
+/// penalties, the target's units for the final check.
+struct Limits {
+    min_transmission_deg: f64,
+    max_extent: Option<f64>,
+    ground_box: Option<[f64; 4]>,
+    min_link: Option<f64>,
+    /// Diagonal of the raw target's box, target units.
+    target_diagonal: f64,
+    penalties: Penalties,
+}
+
+impl Limits {
+    fn new(target: &Target, options: &SynthesisOptions) -> Self {
+        let (lo, hi) = bounding_box(&target.raw);
+        let target_diagonal = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+        let to_working = target.to_user.inverse();
+        let working_box = options.ground_box.map(|[x0, y0, x1, y1]| {
+            let (a, b) = (to_working.apply([x0, y0]), to_working.apply([x1, y1]));
+            [
+                a[0].min(b[0]),
+                a[1].min(b[1]),
+                a[0].max(b[0]),
+                a[1].max(b[1]),
+            ]
+        });
+        let penalties = Penalties::for_constraints(
+            options.min_transmission_deg,
+            options
+                .max_extent
+                .map(|k| k * target_diagonal / target.scale),
+            working_box,
+            options.min_link.map(|l| l / target.scale),
+        );
+        Self {
+            min_transmission_deg: options.min_transmission_deg,
+            max_extent: options.max_extent,
+            ground_box: options.ground_box,
+            min_link: options.min_link,
+            target_diagonal,
+            penalties,
+        }
+    }
+}
+
+/// `(min, max)` corners of the points' box.
+fn bounding_box(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+    points.iter().fold(
+        ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        },
+    )
+}
+
+type Ranked = (f64, usize, linksmith_curve::Registration);
+
 /// Runs the whole pipeline on a prepared target.
 pub fn synthesize(
     target: &Target,
@@ -212,6 +443,7 @@ pub fn synthesize(
     progress: &(dyn Fn(Event) + Sync),
     cancel: &AtomicBool,
 ) -> Result<SynthesisResult> {
+    options.validate()?;
     let started = Instant::now();
     let check_cancel = || {
         if cancel.load(Ordering::Relaxed) {
@@ -220,6 +452,7 @@ pub fn synthesize(
             Ok(())
         }
     };
+    let limits = Limits::new(target, options);
 
     // Retrieval, then re-ranking by the exact registration at full resolution.
     progress(Event::Stage {
@@ -231,46 +464,40 @@ pub fn synthesize(
         target: target.points.clone(),
         closed: target.closed,
         max_joints: options.max_joints,
+        min_joints: None,
         allow_mirror: options.allow_mirror,
         exclude_test_split: options.exclude_test_split,
     };
     let retrieved = retriever.retrieve(atlas, &query, options.retrieve)?;
-    let mut ranked: Vec<(f64, usize, linksmith_curve::Registration)> = retrieved
-        .par_iter()
-        .filter_map(|candidate| {
-            let curve = atlas_curve(
-                atlas,
-                candidate.atlas_index,
-                target.registration_query.len(),
-            );
-            let registration = register(
-                &target.registration_query,
-                &curve,
-                RegistrationOptions {
-                    closed: true,
-                    allow_mirror: options.allow_mirror,
-                },
-            )
-            .ok()?;
-            Some((registration.residual, candidate.atlas_index, registration))
-        })
-        .collect();
-    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    ranked.truncate(options.rerank);
-    // Whole-point shifts leave up to half a point spacing of sliding between the two
-    // samplings, which biases the fitted rotation and scale; refine the sub-point offset.
-    let mut ranked: Vec<(f64, usize, linksmith_curve::Registration)> = ranked
-        .into_par_iter()
-        .map(|(residual, index, registration)| {
-            let curve = atlas_curve(atlas, index, target.registration_query.len());
-            refine_offset(&target.registration_query, &curve, options.allow_mirror)
-                .filter(|refined| refined.residual < residual)
-                .map_or((residual, index, registration), |refined| {
-                    (refined.residual, index, refined)
-                })
-        })
-        .collect();
-    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let counts_retrieved = retrieved.len();
+    let mut ranked = rerank(target, atlas, &retrieved, options, options.rerank, &limits);
+
+    // The front: a retrieval and re-ranking budget of its own for every joint class, so
+    // that small mechanisms get refined even where larger ones fit better.
+    let classes = if options.front {
+        joint_classes(atlas, options.max_joints)
+    } else {
+        Vec::new()
+    };
+    let mut front_extra = 0;
+    for &class in &classes {
+        let class_query = Query {
+            max_joints: Some(class),
+            min_joints: Some(class),
+            ..query.clone()
+        };
+        let found = match retriever.retrieve(atlas, &class_query, FRONT_RETRIEVE) {
+            Ok(found) => found,
+            Err(linksmith_retrieve::Error::NothingEligible { .. }) => continue,
+            Err(error) => return Err(error.into()),
+        };
+        front_extra += found.len();
+        for entry in rerank(target, atlas, &found, options, FRONT_RERANK, &limits) {
+            if !ranked.iter().any(|r| r.1 == entry.1) {
+                ranked.push(entry);
+            }
+        }
+    }
     progress(Event::Advance(1));
     let retrieval_s = started.elapsed().as_secs_f64();
     check_cancel()?;
@@ -297,22 +524,7 @@ pub fn synthesize(
     let seeds: Vec<Seed> = ranked
         .par_iter()
         .filter_map(|(_, index, registration)| {
-            let mechanism = atlas.mechanism(*index);
-            let frame = atlas.curve_frame(*index);
-            let normalise = Similarity {
-                translation: [
-                    -frame.centroid[0] / frame.scale,
-                    -frame.centroid[1] / frame.scale,
-                ],
-                scale: 1.0 / frame.scale,
-                angle: 0.0,
-                mirrored: false,
-            };
-            let to_working = normalise
-                .then(&registration.inverse())
-                .then(&target.registration_to_working);
-            let positions = to_working.apply_all(mechanism.positions());
-            let mechanism = mechanism.with_positions(positions).ok()?;
+            let mechanism = working_mechanism(atlas, *index, registration, target)?;
             let mechanism = if options.seed == 0 {
                 mechanism
             } else {
@@ -334,7 +546,6 @@ pub fn synthesize(
             })
         })
         .collect();
-    let counts_retrieved = retrieved.len();
 
     // Stage 1.
     let stage1_started = Instant::now();
@@ -344,6 +555,7 @@ pub fn synthesize(
         options.stage1_steps,
         options.stage1_iterations,
         options,
+        &limits.penalties,
         "stage 1",
         progress,
         cancel,
@@ -357,37 +569,115 @@ pub fn synthesize(
             .total_cmp(&b.state.value)
             .then(a.atlas_index.cmp(&b.atlas_index))
     });
-    seeds.truncate(options.keep);
+    // The best `keep` overall, and with the front the best few of every joint class.
+    let mut per_class = vec![0usize; linksmith_mech::MAX_JOINTS + 1];
+    let seeds: Vec<Seed> = seeds
+        .into_iter()
+        .enumerate()
+        .filter_map(|(rank, seed)| {
+            let class = seed.mechanism.joint_count().min(linksmith_mech::MAX_JOINTS);
+            let take = rank < options.keep || (options.front && per_class[class] < FRONT_KEEP);
+            take.then(|| {
+                per_class[class] += 1;
+                seed
+            })
+        })
+        .collect();
     let stage1_s = stage1_started.elapsed().as_secs_f64();
 
     // Stage 2.
     let stage2_started = Instant::now();
+    let mut seeds = seeds;
     for seed in &mut seeds {
         seed.state.reset_objective();
     }
-    let seeds = refine_all(
-        seeds,
-        target,
-        options.stage2_steps,
-        options.stage2_iterations,
-        options,
-        "stage 2",
-        progress,
-        cancel,
-    );
-    check_cancel()?;
     let stage2_count = seeds.len();
+    // Successive halving: every candidate gets the first fifth of the iterations, the best
+    // half the next three tenths, the best quarter the rest (always at least twice the
+    // solutions asked for, and with the front the best of every joint class). Retired
+    // candidates still go to the final check.
+    let mut retired: Vec<Seed> = Vec::new();
+    let mut done = 0;
+    for (round, (share, fraction)) in [(0.2, 1.0), (0.3, 0.5), (0.5, 0.25)]
+        .into_iter()
+        .enumerate()
+    {
+        let iterations = if round == 2 {
+            options.stage2_iterations - done
+        } else {
+            ((options.stage2_iterations as f64 * share).round() as usize)
+                .min(options.stage2_iterations - done)
+        };
+        done += iterations;
+        if round > 0 {
+            seeds.sort_by(|a, b| {
+                a.state
+                    .value
+                    .total_cmp(&b.state.value)
+                    .then(a.atlas_index.cmp(&b.atlas_index))
+            });
+            let survivors =
+                ((stage2_count as f64 * fraction).ceil() as usize).max(2 * options.solutions);
+            let mut class_seen = [false; linksmith_mech::MAX_JOINTS + 1];
+            #[allow(clippy::type_complexity)]
+            let (kept, dropped): (Vec<(bool, Seed)>, Vec<(bool, Seed)>) = seeds
+                .into_iter()
+                .enumerate()
+                .map(|(rank, seed)| {
+                    let class = seed.mechanism.joint_count().min(linksmith_mech::MAX_JOINTS);
+                    let first_of_class = options.front && !class_seen[class];
+                    class_seen[class] = true;
+                    (rank < survivors || first_of_class, seed)
+                })
+                .partition(|(keep, _)| *keep);
+            seeds = kept.into_iter().map(|(_, seed)| seed).collect();
+            retired.extend(dropped.into_iter().map(|(_, seed)| seed));
+        }
+        if iterations == 0 {
+            continue;
+        }
+        seeds = refine_all(
+            seeds,
+            target,
+            options.stage2_steps,
+            iterations,
+            options,
+            &limits.penalties,
+            "stage 2",
+            progress,
+            cancel,
+        );
+        check_cancel()?;
+    }
+    seeds.extend(retired);
 
-    // Final check at 2000 angles in the user's units.
-    let mut solutions: Vec<(f64, Solution)> = seeds
+    // Final check at 2000 angles in the user's units, certified between them.
+    let finished: Vec<std::result::Result<(f64, Solution), Rejections>> = seeds
         .par_iter()
-        .filter_map(|seed| finish(seed, target, options.od_weight))
+        .map(|seed| finish(seed, target, options, &limits))
         .collect();
+    let mut rejected = Rejections::default();
+    let mut solutions: Vec<(f64, Solution)> = Vec::new();
+    for outcome in finished {
+        match outcome {
+            Ok(solution) => solutions.push(solution),
+            Err(reason) => rejected.add(&reason),
+        }
+    }
     let verified = solutions.len();
     solutions.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.atlas_index.cmp(&b.1.atlas_index))
     });
+    let front: Vec<Solution> = classes
+        .iter()
+        .filter_map(|&class| {
+            solutions
+                .iter()
+                .find(|(_, s)| s.joints() == class)
+                .map(|(_, s)| s.clone())
+        })
+        .collect();
     let mut distinct: Vec<Solution> = Vec::new();
     for (_, solution) in solutions {
         if distinct.len() >= options.solutions {
@@ -399,8 +689,10 @@ pub fn synthesize(
     }
     if distinct.is_empty() {
         return Err(Error::NoSolution(format!(
-            "{counts_retrieved} retrieved, {stage1_count} refined, none assembled over the whole range at {} angles",
-            crate::score::CHECK_STEPS
+            "{} retrieved, {stage1_count} refined, {stage2_count} checked at {} angles and between them: {}",
+            counts_retrieved + front_extra,
+            crate::score::CHECK_STEPS,
+            rejected.describe()
         )));
     }
     let stage2_s = stage2_started.elapsed().as_secs_f64();
@@ -414,12 +706,144 @@ pub fn synthesize(
         },
         candidates,
         counts: StageCounts {
-            retrieved: counts_retrieved,
+            retrieved: counts_retrieved + front_extra,
             stage1: stage1_count,
             stage2: stage2_count,
             verified,
+            rejected,
         },
+        front,
     })
+}
+
+/// The joint counts present in the atlas (at most `max_joints`), fewest first.
+fn joint_classes(atlas: &Atlas, max_joints: Option<usize>) -> Vec<usize> {
+    let mut present = [false; linksmith_mech::MAX_JOINTS + 1];
+    for index in 0..atlas.len() {
+        present[atlas.joint_count(index).min(linksmith_mech::MAX_JOINTS)] = true;
+    }
+    (0..present.len())
+        .filter(|&n| present[n] && max_joints.is_none_or(|m| n <= m))
+        .collect()
+}
+
+/// Atlas entry `index` moved into the working frame by its registration.
+fn working_mechanism(
+    atlas: &Atlas,
+    index: usize,
+    registration: &linksmith_curve::Registration,
+    target: &Target,
+) -> Option<Mechanism> {
+    let mechanism = atlas.mechanism(index);
+    let frame = atlas.curve_frame(index);
+    let normalise = Similarity {
+        translation: [
+            -frame.centroid[0] / frame.scale,
+            -frame.centroid[1] / frame.scale,
+        ],
+        scale: 1.0 / frame.scale,
+        angle: 0.0,
+        mirrored: false,
+    };
+    let to_working = normalise
+        .then(&registration.inverse())
+        .then(&target.registration_to_working);
+    let positions = to_working.apply_all(mechanism.positions());
+    mechanism.with_positions(positions).ok()
+}
+
+/// Registers every retrieved candidate onto the target at full resolution and keeps the
+/// best `count` (sub-point offset refined), best first. With a largest extent, candidates
+/// whose registered mechanism sprawls beyond it rank lower: their residual is multiplied by
+/// `(1 + excess)^2`, `excess` the relative overshoot of the extent limit.
+fn rerank(
+    target: &Target,
+    atlas: &Atlas,
+    retrieved: &[linksmith_retrieve::Candidate],
+    options: &SynthesisOptions,
+    count: usize,
+    limits: &Limits,
+) -> Vec<Ranked> {
+    let mut ranked: Vec<Ranked> = retrieved
+        .par_iter()
+        .filter_map(|candidate| {
+            let curve = atlas_curve(
+                atlas,
+                candidate.atlas_index,
+                target.registration_query.len(),
+            );
+            let registration = register(
+                &target.registration_query,
+                &curve,
+                RegistrationOptions {
+                    closed: true,
+                    allow_mirror: options.allow_mirror,
+                },
+            )
+            .ok()?;
+            Some((registration.residual, candidate.atlas_index, registration))
+        })
+        .collect();
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    if let Some(limit) = options.max_extent {
+        // Look deeper than `count` so that compact candidates can move up.
+        ranked.truncate(3 * count);
+        let working_diagonal = limits.target_diagonal / target.scale;
+        ranked = ranked
+            .into_par_iter()
+            .map(|(residual, index, registration)| {
+                let factor = working_mechanism(atlas, index, &registration, target)
+                    .and_then(|m| motion_extent(&m))
+                    .map_or(4.0, |extent| {
+                        let excess = (extent / working_diagonal / limit - 1.0).max(0.0);
+                        (1.0 + excess) * (1.0 + excess)
+                    });
+                (residual * factor, index, registration)
+            })
+            .collect();
+        ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    }
+    ranked.truncate(count);
+    // Whole-point shifts leave up to half a point spacing of sliding between the two
+    // samplings, which biases the fitted rotation and scale; refine the sub-point offset.
+    let mut ranked: Vec<Ranked> = ranked
+        .into_par_iter()
+        .map(|(key, index, registration)| {
+            let residual = registration.residual;
+            let factor = key / residual.max(f64::MIN_POSITIVE);
+            let curve = atlas_curve(atlas, index, target.registration_query.len());
+            refine_offset(&target.registration_query, &curve, options.allow_mirror)
+                .filter(|refined| refined.residual < residual)
+                .map_or((key, index, registration), |refined| {
+                    (refined.residual * factor, index, refined)
+                })
+        })
+        .collect();
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    ranked
+}
+
+/// Box diagonal of every joint over a full turn at 72 angles (atlas mechanisms turn fully);
+/// `None` if it does not assemble there.
+fn motion_extent(mechanism: &Mechanism) -> Option<f64> {
+    let angles = CrankAngles::linspace(0.0, TAU, 72);
+    let mut paths = Trajectories::default();
+    if !simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    )
+    .is_full()
+    {
+        return None;
+    }
+    let mut points = Vec::with_capacity(mechanism.joint_count() * 72);
+    for joint in 0..mechanism.joint_count() {
+        points.extend(paths.points(joint));
+    }
+    let (lo, hi) = bounding_box(&points);
+    Some((hi[0] - lo[0]).hypot(hi[1] - lo[1]))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -429,6 +853,7 @@ fn refine_all(
     steps: usize,
     iterations: usize,
     options: &SynthesisOptions,
+    penalties: &Penalties,
     name: &'static str,
     progress: &(dyn Fn(Event) + Sync),
     cancel: &AtomicBool,
@@ -449,7 +874,8 @@ fn refine_all(
             |scratch, mut seed| {
                 if !cancel.load(Ordering::Relaxed) {
                     let problem =
-                        Problem::new(&seed.linkage, &target.dense, target.closed, objective);
+                        Problem::new(&seed.linkage, &target.dense, target.closed, objective)
+                            .with_penalties(*penalties, seed.mechanism.edges());
                     bfgs::run(
                         &problem,
                         &mut seed.state,
@@ -601,9 +1027,20 @@ fn initial_range(mechanism: &Mechanism, linkage: &Linkage, target: &Target) -> O
     (end - start <= TAU).then_some([start, end])
 }
 
-fn finish(seed: &Seed, target: &Target, od_weight: f64) -> Option<(f64, Solution)> {
+/// The final check of one refined candidate in the user's units: it must assemble at the
+/// 2000 check angles, turn between them (certified), and meet every buildability limit.
+fn finish(
+    seed: &Seed,
+    target: &Target,
+    options: &SynthesisOptions,
+    limits: &Limits,
+) -> std::result::Result<(f64, Solution), Rejections> {
+    let locked = Rejections {
+        locked: 1,
+        ..Rejections::default()
+    };
     if !seed.state.value.is_finite() {
-        return None;
+        return Err(locked);
     }
     let n = seed.mechanism.joint_count();
     let x = &seed.state.x;
@@ -618,21 +1055,62 @@ fn finish(seed: &Seed, target: &Target, od_weight: f64) -> Option<(f64, Solution
     let mechanism = seed
         .mechanism
         .with_positions(positions)
-        .ok()?
+        .map_err(|_| locked)?
         .with_crank_angle_range(Some(range))
-        .ok()?
+        .map_err(|_| locked)?
         .with_name(Some(format!(
             "{} (atlas #{})",
             target.name, seed.atlas_index
-        )));
-    let score = score(&mechanism, &target.raw, target.closed)?;
+        )))
+        .with_units(options.units.clone());
+    let score = score(&mechanism, &target.raw, target.closed).ok_or(locked)?;
+    let motion = check_motion(
+        &seed.linkage,
+        mechanism.positions(),
+        range,
+        crate::score::CHECK_STEPS,
+    );
+    if !motion.turns {
+        return Err(locked);
+    }
+    let reject = |mut r: Rejections, f: fn(&mut Rejections) -> &mut usize| {
+        *f(&mut r) += 1;
+        Err(r)
+    };
+    if motion.min_transmission_deg < limits.min_transmission_deg {
+        return reject(Rejections::default(), |r| &mut r.transmission);
+    }
+    let extent_ratio = motion.extent() / limits.target_diagonal;
+    if limits.max_extent.is_some_and(|k| extent_ratio > k) {
+        return reject(Rejections::default(), |r| &mut r.extent);
+    }
+    if let Some([x0, y0, x1, y1]) = limits.ground_box {
+        let outside = (0..n).any(|j| {
+            let p = mechanism.positions()[j];
+            mechanism.ground()[j] && !(x0 <= p[0] && p[0] <= x1 && y0 <= p[1] && p[1] <= y1)
+        });
+        if outside {
+            return reject(Rejections::default(), |r| &mut r.ground_box);
+        }
+    }
+    let min_link_length = mechanism
+        .edges()
+        .iter()
+        .map(|&[a, b]| {
+            let (p, q) = (mechanism.positions()[a], mechanism.positions()[b]);
+            (q[0] - p[0]).hypot(q[1] - p[1])
+        })
+        .fold(f64::INFINITY, f64::min);
+    if limits.min_link.is_some_and(|l| min_link_length < l) {
+        return reject(Rejections::default(), |r| &mut r.min_link);
+    }
     let cd_normalized = score.cd / target.scale;
     let od_normalized = score.od / (target.scale * target.scale);
     // Rank by a floor-free Chamfer distance (point to polyline) plus the weighted OD, not by
     // the reported CD, whose floor of about half a point spacing would make near-exact
     // solutions tie at random.
-    let rank = score.shape / target.scale + od_weight * od_normalized / TAU;
-    Some((
+    let rank = score.shape / target.scale + options.od_weight * od_normalized / TAU;
+    Ok((
         rank,
         Solution {
             mechanism,
@@ -643,6 +1121,9 @@ fn finish(seed: &Seed, target: &Target, od_weight: f64) -> Option<(f64, Solution
             atlas_index: seed.atlas_index,
             mirrored: seed.mirrored,
             history: seed.state.history.clone(),
+            min_transmission_deg: motion.min_transmission_deg,
+            extent_ratio,
+            min_link_length,
         },
     ))
 }

@@ -43,6 +43,8 @@ fn run(target: &Target) -> linksmith_synth::SynthesisResult {
     .unwrap()
 }
 
+/// A small schedule without buildability limits (so that a known atlas mechanism, however
+/// sprawling, is found again).
 fn small_options() -> SynthesisOptions {
     SynthesisOptions {
         retrieve: 60,
@@ -53,6 +55,8 @@ fn small_options() -> SynthesisOptions {
         stage2_iterations: 40,
         stage2_steps: 2000,
         solutions: 3,
+        min_transmission_deg: 0.0,
+        max_extent: None,
         ..Default::default()
     }
 }
@@ -220,4 +224,259 @@ fn bad_targets_are_refused() {
     assert!(error(vec![[1.0, 1.0]]).contains("bad"));
     assert!(error(vec![[1.0, 1.0]; 10]).contains("bad"));
     assert!(error(vec![[0.0, 0.0], [1.0, f64::NAN], [2.0, 0.0], [3.0, 1.0]]).contains("bad"));
+}
+
+/// Dense independent check of a returned mechanism: it assembles at `steps` angles of its
+/// range; returns its smallest folded transmission angle (degrees) and its extent (box
+/// diagonal of every joint over the motion).
+fn dense_check(m: &linksmith_mech::Mechanism, steps: usize) -> (f64, f64) {
+    let [a, b] = m.crank_angle_range();
+    let linkage = Linkage::new(m);
+    let mut paths = Trajectories::default();
+    let assembly = simulate(
+        &linkage,
+        m.positions(),
+        &CrankAngles::linspace(a, b, steps),
+        &mut paths,
+    );
+    assert!(assembly.is_full(), "locks at {steps} angles: {assembly:?}");
+    let mut worst: f64 = 90.0;
+    for [k, i, j] in linkage.dyads() {
+        for t in 0..steps {
+            let (pk, pi, pj) = (paths.point(k, t), paths.point(i, t), paths.point(j, t));
+            let (u, v) = (
+                [pi[0] - pk[0], pi[1] - pk[1]],
+                [pj[0] - pk[0], pj[1] - pk[1]],
+            );
+            let c = (u[0] * v[0] + u[1] * v[1]) / (u[0].hypot(u[1]) * v[0].hypot(v[1]));
+            worst = worst.min(c.abs().min(1.0).acos().to_degrees());
+        }
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for joint in 0..m.joint_count() {
+        for p in paths.points(joint) {
+            for d in 0..2 {
+                lo[d] = lo[d].min(p[d]);
+                hi[d] = hi[d].max(p[d]);
+            }
+        }
+    }
+    (worst, (hi[0] - lo[0]).hypot(hi[1] - lo[1]))
+}
+
+fn box_diagonal(points: &[[f64; 2]]) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for d in 0..2 {
+            lo[d] = lo[d].min(p[d]);
+            hi[d] = hi[d].max(p[d]);
+        }
+    }
+    (hi[0] - lo[0]).hypot(hi[1] - lo[1])
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 6, ..Default::default() })]
+
+    /// Whatever the target, no returned solution (nor front entry) breaks the largest
+    /// extent or the smallest transmission angle, checked by dense re-simulation.
+    #[test]
+    fn limits_are_never_broken(
+        index in 0usize..3000,
+        closed in proptest::bool::ANY,
+        limit in 2.0f64..6.0,
+        angle in 0.0f64..6.28,
+    ) {
+        let transform = Similarity { translation: [3.0, 1.0], scale: 7.0, angle, mirrored: false };
+        let points = if closed {
+            let mut p = traced(index, 0.0, TAU, 201, transform);
+            p.pop();
+            p
+        } else {
+            traced(index, 0.3, 2.9, 150, transform)
+        };
+        let target = Target::new("prop", points, Some(closed), 7).unwrap();
+        let options = SynthesisOptions {
+            min_transmission_deg: 12.0,
+            max_extent: Some(limit),
+            front: true,
+            ..small_options()
+        };
+        let result = synthesize(
+            &target,
+            atlas(),
+            &ExactRetriever::default(),
+            &options,
+            &|_| {},
+            &AtomicBool::new(false),
+        );
+        // Refusing every candidate is an allowed answer; returning a broken one is not.
+        if let Ok(result) = result {
+            let diagonal = box_diagonal(&target.raw);
+            for s in result.solutions.iter().chain(&result.front) {
+                let (transmission, extent) = dense_check(&s.mechanism, 20_000);
+                proptest::prop_assert!(extent <= limit * diagonal * (1.0 + 1e-9),
+                    "extent {} > {limit}", extent / diagonal);
+                proptest::prop_assert!(s.extent_ratio <= limit);
+                proptest::prop_assert!(transmission >= 12.0 - 1e-6, "transmission {transmission}");
+                proptest::prop_assert!(s.min_transmission_deg <= transmission + 1e-9);
+            }
+        }
+    }
+}
+
+#[test]
+fn front_has_the_best_solution_of_each_joint_count() {
+    let target = Target::new("front", traced(23, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    let options = SynthesisOptions {
+        front: true,
+        min_transmission_deg: 5.0,
+        max_extent: Some(8.0),
+        ..small_options()
+    };
+    let result = synthesize(
+        &target,
+        atlas(),
+        &ExactRetriever::default(),
+        &options,
+        &|_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let joints: Vec<usize> = result.front.iter().map(|s| s.joints()).collect();
+    assert!(joints.len() >= 3, "front {joints:?}");
+    assert!(joints.windows(2).all(|w| w[0] < w[1]), "front {joints:?}");
+    // The best solution overall is also the best of its class.
+    let best = &result.solutions[0];
+    let same = result
+        .front
+        .iter()
+        .find(|s| s.joints() == best.joints())
+        .unwrap();
+    assert_eq!(same.mechanism, best.mechanism);
+    for s in &result.front {
+        let (transmission, extent) = dense_check(&s.mechanism, 20_000);
+        assert!(transmission >= 5.0 - 1e-6);
+        assert!(extent <= 8.0 * box_diagonal(&target.raw) * (1.0 + 1e-9));
+    }
+}
+
+#[test]
+fn ground_box_and_shortest_link_hold() {
+    let target = Target::new("box", traced(9, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    // A box around the target's lower half, in the target's units.
+    let (lo, hi) = target.raw.iter().fold(
+        ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        },
+    );
+    let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+    let ground_box = [
+        lo[0] - 2.0 * w,
+        lo[1] - 2.0 * h,
+        hi[0] + 2.0 * w,
+        0.5 * (lo[1] + hi[1]),
+    ];
+    let min_link = 0.15 * target.scale;
+    let options = SynthesisOptions {
+        ground_box: Some(ground_box),
+        min_link: Some(min_link),
+        units: Some("mm".into()),
+        ..small_options()
+    };
+    let result = synthesize(
+        &target,
+        atlas(),
+        &ExactRetriever::default(),
+        &options,
+        &|_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    for s in &result.solutions {
+        let m = &s.mechanism;
+        assert_eq!(m.units(), Some("mm"));
+        for (j, p) in m.positions().iter().enumerate() {
+            if m.ground()[j] {
+                assert!(
+                    ground_box[0] <= p[0] && p[0] <= ground_box[2],
+                    "pivot {j} at {p:?}"
+                );
+                assert!(
+                    ground_box[1] <= p[1] && p[1] <= ground_box[3],
+                    "pivot {j} at {p:?}"
+                );
+            }
+        }
+        for &[a, b] in m.edges() {
+            let (p, q) = (m.positions()[a], m.positions()[b]);
+            assert!((q[0] - p[0]).hypot(q[1] - p[1]) >= min_link);
+        }
+        assert!(s.min_link_length >= min_link);
+    }
+}
+
+#[test]
+fn out_of_range_options_are_refused_before_any_work() {
+    let target = Target::new("x", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    for (options, needle) in [
+        (
+            SynthesisOptions {
+                min_transmission_deg: 75.0,
+                ..small_options()
+            },
+            "min_transmission",
+        ),
+        (
+            SynthesisOptions {
+                max_extent: Some(0.5),
+                ..small_options()
+            },
+            "max_extent",
+        ),
+        (
+            SynthesisOptions {
+                ground_box: Some([1.0, 0.0, 0.0, 1.0]),
+                ..small_options()
+            },
+            "ground_box",
+        ),
+        (
+            SynthesisOptions {
+                min_link: Some(-1.0),
+                ..small_options()
+            },
+            "min_link",
+        ),
+        (
+            SynthesisOptions {
+                stage2_steps: usize::MAX,
+                ..small_options()
+            },
+            "stage2_steps",
+        ),
+        (
+            SynthesisOptions {
+                units: Some("m m".into()),
+                ..small_options()
+            },
+            "units",
+        ),
+    ] {
+        let error = synthesize(
+            &target,
+            atlas(),
+            &ExactRetriever::default(),
+            &options,
+            &|_| {},
+            &AtomicBool::new(false),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(error.contains(needle), "{error}");
+    }
 }

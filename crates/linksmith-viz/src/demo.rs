@@ -232,6 +232,7 @@ pub fn synthesis_report() -> SynthesisReport {
             ("report".to_string(), 0.06),
         ],
         animation_frames: 72,
+        front: Vec::new(),
     }
 }
 

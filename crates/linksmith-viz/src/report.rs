@@ -39,6 +39,9 @@ pub struct SynthesisReport {
     pub timings: Vec<(String, f64)>,
     /// Frames per solution animation; 0 means [`DEFAULT_REPORT_FRAMES`].
     pub animation_frames: usize,
+    /// The joints-versus-error front (best solution at each joint count, fewest joints
+    /// first); empty when not asked for.
+    pub front: Vec<SolutionView>,
 }
 
 /// One retrieved candidate: its traced path and the target registered onto it.
@@ -433,6 +436,50 @@ pub fn render_synthesis_report(report: &SynthesisReport) -> String {
         body
     };
     page.section("solutions", "Solutions", &body);
+    if !report.front.is_empty() {
+        let points = |f: fn(&SolutionView) -> f64| -> Vec<(f64, f64)> {
+            report
+                .front
+                .iter()
+                .map(|v| (v.mechanism.joint_count() as f64, f(v)))
+                .collect()
+        };
+        let series = vec![
+            (
+                "Chamfer distance".to_string(),
+                points(|v| v.chamfer_distance),
+            ),
+            (
+                "ordered distance".to_string(),
+                points(|v| v.ordered_distance),
+            ),
+        ];
+        let mut body = line_plot(
+            &series,
+            &LinePlotOptions {
+                title: None,
+                x_label: Some("joints".to_string()),
+                y_label: Some("error (log scale)".to_string()),
+                log_y: true,
+                width: 760.0,
+                height: 340.0,
+            },
+        );
+        body.push_str("<div class=\"solutions\">");
+        for (index, solution) in report.front.iter().enumerate() {
+            body.push_str(&solution_card(
+                solution,
+                report.solutions.len() + index,
+                frames,
+            ));
+        }
+        body.push_str("</div>");
+        page.section(
+            "front",
+            "Joints versus error: the best solution at each joint count",
+            &body,
+        );
+    }
     page.section("settings", "Settings", &pairs_table(&report.settings));
     page.section("timings", "Timings", &timings_table(&report.timings));
     page.finish()

@@ -1,0 +1,249 @@
+//! Smooth penalties that keep refinement inside the buildability constraints, with exact
+//! gradients: a transmission-angle barrier on every dyad, a bound on the box that holds the
+//! whole motion, a box for the fixed pivots and a shortest link length.
+//!
+//! Each term is zero inside its limit and grows as the square of the violation outside it
+//! (continuous gradient, so BFGS keeps its curvature model). The limits sit a little inside
+//! the hard constraints the final check enforces ([`Penalties::for_constraints`]), so refined
+//! mechanisms end up on the safe side instead of on the boundary.
+//!
+//! Everything here is in the working frame (the target centred, unit RMS radius).
+
+use linksmith_kin::{Adjoint, Linkage, Trajectories};
+
+/// Penalty weights relative to the objective (Chamfer distance in units of the target's RMS
+/// radius, about 0.01-0.05 for a good fit): large enough that a violation costs more than
+/// any gain in fit.
+const TRANSMISSION_WEIGHT: f64 = 1.0;
+const EXTENT_WEIGHT: f64 = 10.0;
+const GROUND_WEIGHT: f64 = 100.0;
+const LINK_WEIGHT: f64 = 100.0;
+/// Temperature of the smooth maximum used for the motion's box (working frame).
+const SOFTMAX_TEMPERATURE: f64 = 0.003;
+
+/// The penalties of one problem (working frame). All off by default.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Penalties {
+    /// Dyads whose transmission cosine `|c|` exceeds this are pushed back.
+    pub transmission_cos: Option<f64>,
+    /// Largest box diagonal over the motion.
+    pub max_extent: Option<f64>,
+    /// `[x0, y0, x1, y1]` that every ground joint must lie in.
+    pub ground_box: Option<[f64; 4]>,
+    /// Shortest allowed link.
+    pub min_link: Option<f64>,
+}
+
+impl Penalties {
+    /// The penalties for hard limits (working frame): the barrier starts 3 degrees before
+    /// the smallest transmission angle, the extent limit at 97 % of the allowed extent, the
+    /// link limit 2 % above the shortest allowed link, the ground box 1 % of its size inside.
+    pub fn for_constraints(
+        min_transmission_deg: f64,
+        max_extent: Option<f64>,
+        ground_box: Option<[f64; 4]>,
+        min_link: Option<f64>,
+    ) -> Self {
+        Self {
+            transmission_cos: (min_transmission_deg > 0.0)
+                .then(|| (min_transmission_deg + 3.0).min(89.0).to_radians().cos()),
+            max_extent: max_extent.map(|k| 0.97 * k),
+            ground_box: ground_box.map(|[x0, y0, x1, y1]| {
+                let (mx, my) = (0.01 * (x1 - x0), 0.01 * (y1 - y0));
+                [x0 + mx, y0 + my, x1 - mx, y1 - my]
+            }),
+            min_link: min_link.map(|l| 1.02 * l),
+        }
+    }
+
+    /// True when no term is active.
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The penalty of `positions` with their simulated `paths`. With `gradients`, adds
+    /// `dP/dX(t)` to the adjoint (consumed by the reverse sweep) and the direct
+    /// `dP/dpositions` (through link lengths and fixed pivots) to the position gradient.
+    pub fn evaluate(
+        &self,
+        linkage: &Linkage,
+        positions: &[[f64; 2]],
+        edges: &[[usize; 2]],
+        paths: &Trajectories,
+        mut gradients: Option<(&mut Adjoint, &mut [[f64; 2]])>,
+    ) -> f64 {
+        let mut total = 0.0;
+        let steps = paths.steps();
+        if let Some(kappa) = self.transmission_cos {
+            let norm = (1.0 - kappa * kappa).max(1e-12).powi(2);
+            let weight = TRANSMISSION_WEIGHT / steps.max(1) as f64;
+            for [k, i, j] in linkage.dyads() {
+                let (pk, pi, pj) = (positions[k], positions[i], positions[j]);
+                let a2 = (pk[0] - pi[0]).powi(2) + (pk[1] - pi[1]).powi(2);
+                let b2 = (pk[0] - pj[0]).powi(2) + (pk[1] - pj[1]).powi(2);
+                let ab = (a2 * b2).sqrt();
+                let half_inv_ab = 0.5 / ab;
+                let (xi, yi) = paths.path(i);
+                let (xj, yj) = paths.path(j);
+                let (mut a2_bar, mut b2_bar) = (0.0, 0.0);
+                let mut adjoint_i = Vec::new();
+                for t in 0..steps {
+                    let (dx, dy) = (xj[t] - xi[t], yj[t] - yi[t]);
+                    let c = (a2 + b2 - dx * dx - dy * dy) * half_inv_ab;
+                    let excess = c * c - kappa * kappa;
+                    if excess <= 0.0 {
+                        continue;
+                    }
+                    total += weight * excess * excess / norm;
+                    if gradients.is_some() {
+                        let c_bar = weight * 4.0 * excess * c / norm;
+                        a2_bar += c_bar * (0.5 / ab - c / (2.0 * a2));
+                        b2_bar += c_bar * (0.5 / ab - c / (2.0 * b2));
+                        // dc/dX_j = -D / ab, dc/dX_i = D / ab.
+                        adjoint_i.push((t, c_bar * dx / ab, c_bar * dy / ab));
+                    }
+                }
+                if let Some((adjoint, direct)) = gradients.as_mut() {
+                    {
+                        let (ax, ay) = adjoint.joint_mut(i);
+                        for &(t, gx, gy) in &adjoint_i {
+                            ax[t] += gx;
+                            ay[t] += gy;
+                        }
+                    }
+                    let (ax, ay) = adjoint.joint_mut(j);
+                    for &(t, gx, gy) in &adjoint_i {
+                        ax[t] -= gx;
+                        ay[t] -= gy;
+                    }
+                    for d in 0..2 {
+                        let from_a = 2.0 * a2_bar * (pk[d] - pi[d]);
+                        let from_b = 2.0 * b2_bar * (pk[d] - pj[d]);
+                        direct[k][d] += from_a + from_b;
+                        direct[i][d] -= from_a;
+                        direct[j][d] -= from_b;
+                    }
+                }
+            }
+        }
+        if let Some(limit) = self.max_extent {
+            total += self.extent_term(limit, paths, gradients.as_mut().map(|(a, _)| &mut **a));
+        }
+        if let Some([x0, y0, x1, y1]) = self.ground_box {
+            for (joint, p) in positions.iter().enumerate() {
+                if !linkage.is_ground(joint) {
+                    continue;
+                }
+                for (d, (low, high)) in [(x0, x1), (y0, y1)].into_iter().enumerate() {
+                    let below = (low - p[d]).max(0.0);
+                    let above = (p[d] - high).max(0.0);
+                    total += GROUND_WEIGHT * (below * below + above * above);
+                    if let Some((_, direct)) = gradients.as_mut() {
+                        direct[joint][d] += GROUND_WEIGHT * 2.0 * (above - below);
+                    }
+                }
+            }
+        }
+        if let Some(limit) = self.min_link {
+            for &[a, b] in edges {
+                let (pa, pb) = (positions[a], positions[b]);
+                let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
+                let length = dx.hypot(dy);
+                let short = limit - length;
+                if short <= 0.0 {
+                    continue;
+                }
+                total += LINK_WEIGHT * short * short;
+                if let Some((_, direct)) = gradients.as_mut()
+                    && length > 0.0
+                {
+                    let g = -LINK_WEIGHT * 2.0 * short / length;
+                    direct[b][0] += g * dx;
+                    direct[b][1] += g * dy;
+                    direct[a][0] -= g * dx;
+                    direct[a][1] -= g * dy;
+                }
+            }
+        }
+        total
+    }
+
+    /// `w (E - limit)^2` when the smooth box diagonal `E` of every joint over the motion
+    /// exceeds `limit`.
+    ///
+    /// The smooth maximum is a log-sum-exp at temperature [`SOFTMAX_TEMPERATURE`]; values more
+    /// than `CUTOFF` temperatures below the extreme weigh less than `e^-CUTOFF` and are left
+    /// out, so only the few samples near each extreme cost an exponential. When even the
+    /// largest possible smooth extent is within the limit, the term is skipped.
+    fn extent_term(&self, limit: f64, paths: &Trajectories, adjoint: Option<&mut Adjoint>) -> f64 {
+        const CUTOFF: f64 = 40.0;
+        let tau = SOFTMAX_TEMPERATURE;
+        let joints = paths.joint_count();
+        // [max, min] per axis.
+        let mut extremes = [[f64::NEG_INFINITY; 2], [f64::INFINITY; 2]];
+        for joint in 0..joints {
+            let (x, y) = paths.path(joint);
+            for (axis, values) in [x, y].into_iter().enumerate() {
+                for &v in values {
+                    extremes[0][axis] = extremes[0][axis].max(v);
+                    extremes[1][axis] = extremes[1][axis].min(v);
+                }
+            }
+        }
+        // The smooth extremes exceed the true ones by at most tau ln(count).
+        let count = (joints * paths.steps()).max(1) as f64;
+        let room = 2.0 * tau * count.ln();
+        let widest =
+            (extremes[0][0] - extremes[1][0] + room).hypot(extremes[0][1] - extremes[1][1] + room);
+        if widest <= limit {
+            return 0.0;
+        }
+        let window = CUTOFF * tau;
+        let mut sums = [[0.0; 2]; 2];
+        for joint in 0..joints {
+            let (x, y) = paths.path(joint);
+            for (axis, values) in [x, y].into_iter().enumerate() {
+                let (high, low) = (extremes[0][axis], extremes[1][axis]);
+                for &v in values {
+                    if v > high - window {
+                        sums[0][axis] += ((v - high) / tau).exp();
+                    }
+                    if v < low + window {
+                        sums[1][axis] += ((low - v) / tau).exp();
+                    }
+                }
+            }
+        }
+        let mut soft = [[0.0; 2]; 2];
+        for axis in 0..2 {
+            soft[0][axis] = extremes[0][axis] + tau * sums[0][axis].ln();
+            soft[1][axis] = extremes[1][axis] - tau * sums[1][axis].ln();
+        }
+        let width = [soft[0][0] - soft[1][0], soft[0][1] - soft[1][1]];
+        let extent = width[0].hypot(width[1]);
+        let excess = extent - limit;
+        if excess <= 0.0 || extent <= 0.0 {
+            return 0.0;
+        }
+        if let Some(adjoint) = adjoint {
+            let e_bar = EXTENT_WEIGHT * 2.0 * excess;
+            for joint in 0..joints {
+                let (x, y) = paths.path(joint);
+                let (ax, ay) = adjoint.joint_mut(joint);
+                for (axis, (values, grads)) in [(x, ax), (y, ay)].into_iter().enumerate() {
+                    let w_bar = e_bar * width[axis] / extent;
+                    let (high, low) = (extremes[0][axis], extremes[1][axis]);
+                    for (v, g) in values.iter().zip(grads.iter_mut()) {
+                        if *v > high - window {
+                            *g += w_bar * ((v - high) / tau).exp() / sums[0][axis];
+                        }
+                        if *v < low + window {
+                            *g -= w_bar * ((low - v) / tau).exp() / sums[1][axis];
+                        }
+                    }
+                }
+            }
+        }
+        EXTENT_WEIGHT * excess * excess
+    }
+}
