@@ -229,7 +229,7 @@ pub fn turns_fully(
         for t in 0..steps - 1 {
             let curvature = second(t).max(second(t + 1)).max(second(t + 2));
             let bound = cosine[t].abs().max(cosine[t + 1].abs()) + 0.25 * curvature;
-            if !(bound < 1.0) {
+            if bound.is_nan() || bound >= 1.0 {
                 clear = false;
                 break 'dyads;
             }
@@ -507,9 +507,9 @@ mod tests {
         for j in 0..4 {
             for t in 0..5000 {
                 let p = paths.point(j, t);
-                for axis in 0..2 {
-                    assert!(p[axis] >= check.bounds[0][axis] - 1e-12);
-                    assert!(p[axis] <= check.bounds[1][axis] + 1e-12);
+                for (axis, v) in p.iter().enumerate() {
+                    assert!(*v >= check.bounds[0][axis] - 1e-12);
+                    assert!(*v <= check.bounds[1][axis] + 1e-12);
                 }
             }
         }

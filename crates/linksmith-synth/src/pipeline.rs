@@ -91,10 +91,20 @@ pub struct SynthesisOptions {
 pub const DEFAULT_MIN_TRANSMISSION_DEG: f64 = 10.0;
 /// Default largest extent ratio (measured trade-off: docs/RESULTS.md).
 pub const DEFAULT_MAX_EXTENT: f64 = 5.0;
-/// Retrieval, re-ranking and stage-2 budget of each joint class of the front.
+/// Retrieval budget of each joint class of the front.
 const FRONT_RETRIEVE: usize = 100;
-const FRONT_RERANK: usize = 12;
-const FRONT_KEEP: usize = 3;
+
+/// Stage-2 candidates of the front's joint class `joints`: inversely proportional to the
+/// joint count (a five-joint candidate costs about a quarter of a twenty-joint one, and small
+/// mechanisms have fewer ways to fit), 12 for four-bars down to 3 for twenty joints.
+fn front_keep(joints: usize) -> usize {
+    (60 / joints.max(1)).clamp(3, 12)
+}
+
+/// Re-ranked candidates (stage 1) of the front's joint class `joints`.
+fn front_rerank(joints: usize) -> usize {
+    4 * front_keep(joints)
+}
 
 impl Default for SynthesisOptions {
     fn default() -> Self {
@@ -492,7 +502,7 @@ pub fn synthesize(
             Err(error) => return Err(error.into()),
         };
         front_extra += found.len();
-        for entry in rerank(target, atlas, &found, options, FRONT_RERANK, &limits) {
+        for entry in rerank(target, atlas, &found, options, front_rerank(class), &limits) {
             if !ranked.iter().any(|r| r.1 == entry.1) {
                 ranked.push(entry);
             }
@@ -570,13 +580,14 @@ pub fn synthesize(
             .then(a.atlas_index.cmp(&b.atlas_index))
     });
     // The best `keep` overall, and with the front the best few of every joint class.
-    let mut per_class = vec![0usize; linksmith_mech::MAX_JOINTS + 1];
+    let mut per_class = [0usize; linksmith_mech::MAX_JOINTS + 1];
     let seeds: Vec<Seed> = seeds
         .into_iter()
         .enumerate()
         .filter_map(|(rank, seed)| {
             let class = seed.mechanism.joint_count().min(linksmith_mech::MAX_JOINTS);
-            let take = rank < options.keep || (options.front && per_class[class] < FRONT_KEEP);
+            let take =
+                rank < options.keep || (options.front && per_class[class] < front_keep(class));
             take.then(|| {
                 per_class[class] += 1;
                 seed
@@ -1129,7 +1140,8 @@ fn finish(
 }
 
 /// The mechanism with every joint moved by a small random offset (2% of the target's RMS
-/// radius), if it still turns fully; the generator is seeded by `(seed, atlas index)`.
+/// radius), if it still turns fully (certified); the generator is seeded by `(seed, atlas
+/// index)`.
 fn jittered(mechanism: &Mechanism, seed: u64, atlas_index: usize) -> Option<Mechanism> {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
@@ -1146,15 +1158,13 @@ fn jittered(mechanism: &Mechanism, seed: u64, atlas_index: usize) -> Option<Mech
         })
         .collect();
     let moved = mechanism.with_positions(positions).ok()?;
-    let angles = CrankAngles::linspace(0.0, TAU, 200);
+    // Certified over the full turn, as the atlas entry itself was: a jittered start that
+    // passes a dead centre would only waste its refinement.
+    let angles = CrankAngles::linspace(0.0, TAU, crate::score::CHECK_STEPS);
     let mut paths = Trajectories::default();
-    simulate(
-        &Linkage::new(&moved),
-        moved.positions(),
-        &angles,
-        &mut paths,
-    )
-    .is_full()
+    let linkage = Linkage::new(&moved);
+    (simulate(&linkage, moved.positions(), &angles, &mut paths).is_full()
+        && linksmith_kin::turns_fully(&linkage, moved.positions(), [0.0, TAU], &paths))
     .then_some(moved)
 }
 

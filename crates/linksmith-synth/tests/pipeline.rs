@@ -285,7 +285,7 @@ proptest::proptest! {
         index in 0usize..3000,
         closed in proptest::bool::ANY,
         limit in 2.0f64..6.0,
-        angle in 0.0f64..6.28,
+        angle in 0.0f64..TAU,
     ) {
         let transform = Similarity { translation: [3.0, 1.0], scale: 7.0, angle, mirrored: false };
         let points = if closed {
