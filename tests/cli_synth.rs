@@ -463,7 +463,7 @@ fn synth_refuses_out_of_range_limits() {
     for (args, needle, code) in [
         (&["--min-transmission", "70"][..], "min_transmission", 1),
         (&["--max-extent", "0.5"][..], "max_extent", 1),
-        (&["--min-link", "-2"][..], "min_link", 1),
+        (&["--min-link=-2"][..], "min_link", 1),
         (&["--ground-box", "3,0,1,1"][..], "ground_box", 1),
         (&["--ground-box", "1,2,3"][..], "four numbers", 2),
         (&["--units", "milli metres"][..], "units", 1),

@@ -4,7 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use linksmith_make::Motion;
-use linksmith_make::fabrication::{FabricationOptions, build_files};
+use linksmith_make::fabrication::{
+    DEFAULT_MIN_WALL_MM, FALLBACK_MEDIAN_LINK_MM, FabricationOptions, Scale, ScaleSource,
+    build_files,
+};
 
 use super::layers::{LayerArgs, load_and_layer};
 
@@ -27,6 +30,27 @@ pub struct Args {
     /// Pin hole diameter, mm.
     #[arg(long, default_value_t = 4.0)]
     pub hole: f64,
+    /// Thinnest material left around a hole and between two holes, mm.
+    #[arg(long, default_value_t = DEFAULT_MIN_WALL_MM)]
+    pub min_wall: f64,
+}
+
+/// The scale announcement: what it is and where it came from.
+fn announce(scale: &Scale) -> String {
+    let k = scale.mm_per_unit;
+    match &scale.source {
+        ScaleSource::Option => format!("scale: {k} mm per unit (--mm-per-unit)"),
+        ScaleSource::Units { units } => {
+            format!("scale: {k} mm per unit (the mechanism's units: {units})")
+        }
+        ScaleSource::MedianLink { unknown_units, .. } => format!(
+            "{}; scaling so the median link is {FALLBACK_MEDIAN_LINK_MM} mm ({k:.4} mm per unit); pass --mm-per-unit or set units",
+            match unknown_units {
+                Some(units) => format!("mechanism units {units:?} are not mm, cm, m or in"),
+                None => "mechanism has no units".to_string(),
+            }
+        ),
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -36,6 +60,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "{name} must be a positive length in mm, got {value}"
         );
     }
+    anyhow::ensure!(
+        args.min_wall.is_finite() && args.min_wall >= 0.0,
+        "--min-wall must be a length >= 0 in mm, got {}",
+        args.min_wall
+    );
     if let Some(scale) = args.mm_per_unit {
         anyhow::ensure!(
             scale.is_finite() && scale > 0.0,
@@ -49,18 +78,40 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         mm_per_unit: args.mm_per_unit,
         bar_width_mm: args.bar_width,
         hole_diameter_mm: args.hole,
+        min_wall_mm: args.min_wall,
         ..FabricationOptions::default()
     };
+    // Never rescale silently: say which scale and why before anything is checked.
+    let scale = options.scale(&mechanism);
+    eprintln!("{}", announce(&scale));
+    // Every file is made (and every part checked) before anything is written.
+    let files = build_files(&mechanism, &layering, &motion, &options).with_context(|| {
+        format!(
+            "cannot build {} at --mm-per-unit {:.4}, --hole {} mm, --bar-width {} mm, --min-wall {} mm",
+            args.mechanism.display(),
+            scale.mm_per_unit,
+            args.hole,
+            args.bar_width,
+            args.min_wall
+        )
+    })?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create directory {}", args.out.display()))?;
-    let files = build_files(&mechanism, &layering, &motion, &options);
     for file in &files {
         let path = args.out.join(&file.name);
         crate::util::write_atomic(&path, file.contents.as_bytes())?;
     }
+    for part in &layering.split_plates {
+        eprintln!(
+            "{} is cut as bars: as one plate, its outline blocks every stacking",
+            part.describe(mechanism.edges())
+        );
+    }
     eprintln!(
-        "{} layers ({}), replay check {}; wrote {} files to {}",
+        "{} layers, {} plates and {} bars ({}), replay check {}; wrote {} files to {}",
         layering.layers,
+        layering.plate_count(),
+        layering.parts.len() - layering.plate_count(),
         if layering.optimal {
             "optimal"
         } else {

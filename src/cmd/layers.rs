@@ -25,6 +25,10 @@ pub struct LayerArgs {
     /// Fail when more layers than this are needed.
     #[arg(long)]
     pub max_layers: Option<usize>,
+    /// Every link a bar of its own: do not cut rigid (triangulated) groups of links as
+    /// plates.
+    #[arg(long)]
+    pub no_plates: bool,
 }
 
 fn positive_seconds(text: &str) -> Result<f64, String> {
@@ -45,6 +49,7 @@ impl LayerArgs {
             sweep: self.sweep,
             time_limit: Duration::from_secs_f64(self.time_limit),
             max_layers: self.max_layers,
+            plates: !self.no_plates,
             ..LayerOptions::default()
         })
     }
@@ -93,9 +98,28 @@ pub fn layering_json(
         "pins": layering.pins.iter()
             .map(|p| serde_json::json!({"joint": p.joint, "span": p.span}))
             .collect::<Vec<_>>(),
+        "parts": layering.parts.iter().enumerate()
+            .map(|(i, p)| serde_json::json!({
+                "kind": p.kind, "links": p.links, "joints": p.joints, "layer": layering.part_layer(i),
+            }))
+            .collect::<Vec<_>>(),
+        "plates": layering.plate_count(),
+        "split_plates": layering.split_plates.iter()
+            .map(|p| serde_json::json!({"links": p.links, "joints": p.joints}))
+            .collect::<Vec<_>>(),
         "violations": violations,
         "seconds": layering.seconds,
     })
+}
+
+/// Says which rigid groups had to be cut as bars (their plate blocked every stacking).
+pub fn print_split_plates(mechanism: &Mechanism, layering: &Layering) {
+    for part in &layering.split_plates {
+        println!(
+            "{} is cut as bars: as one plate, its outline blocks every stacking",
+            part.describe(mechanism.edges())
+        );
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -106,6 +130,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let table = linksmith_make::fabrication::layer_table(&mechanism, &layering);
     print!("{}", table.to_text());
     println!();
+    print_split_plates(&mechanism, &layering);
     println!(
         "{} layers ({}; lower bound {}), solved in {:.3} s with {}",
         layering.layers,

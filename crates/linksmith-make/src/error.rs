@@ -47,6 +47,13 @@ pub enum Error {
     /// The MILP backend failed for a reason other than infeasibility.
     #[error("MILP solver failed: {0}")]
     Solver(String),
+    /// Some parts cannot be cut at the chosen scale, hole diameter and bar width (each
+    /// problem names the part, its numbers, and what would fix it).
+    #[error("cannot cut {}", .problems.join("; "))]
+    CannotCut {
+        /// One entry per part (or for all bars), in words.
+        problems: Vec<String>,
+    },
     /// A layering does not match the mechanism it is used with.
     #[error("layering does not fit the mechanism: {0}")]
     Mismatch(String),

@@ -87,6 +87,89 @@ pub fn point_crosses_moving_segment(
     inside(p0, a0, b0) && inside(p1, a1, b1)
 }
 
+/// Indices of the convex hull of `points`, counter-clockwise (y up), collinear points left
+/// out (Andrew's monotone chain). Two indices when every point lies on one line, one when
+/// all coincide.
+pub fn convex_hull(points: &[Point]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&a, &b| {
+        points[a][0]
+            .total_cmp(&points[b][0])
+            .then(points[a][1].total_cmp(&points[b][1]))
+    });
+    order.dedup_by(|a, b| points[*a] == points[*b]);
+    if order.len() < 3 {
+        return order;
+    }
+    let turn =
+        |o: usize, a: usize, b: usize| cross(sub(points[a], points[o]), sub(points[b], points[o]));
+    let mut hull: Vec<usize> = Vec::with_capacity(2 * order.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let chain: Box<dyn Iterator<Item = &usize>> = if pass == 0 {
+            Box::new(order.iter())
+        } else {
+            Box::new(order.iter().rev())
+        };
+        for &p in chain {
+            while hull.len() >= start + 2
+                && turn(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        // The last point of each chain is the first of the other.
+        hull.pop();
+    }
+    if hull.len() < 2 {
+        // Every point on one line: keep its two ends.
+        return vec![order[0], order[order.len() - 1]];
+    }
+    hull
+}
+
+/// True when `p` lies inside or on the convex polygon `polygon` (counter-clockwise, at
+/// least three vertices).
+fn inside_convex(p: Point, polygon: &[Point]) -> bool {
+    let n = polygon.len();
+    n >= 3
+        && (0..n).all(|k| cross(sub(polygon[(k + 1) % n], polygon[k]), sub(p, polygon[k])) >= 0.0)
+}
+
+/// The edges of an outline: a polygon's sides, a segment's one side, a point's degenerate one.
+fn edges(polygon: &[Point]) -> impl Iterator<Item = (Point, Point)> + '_ {
+    let n = polygon.len();
+    let count = if n >= 3 { n } else { 1 };
+    (0..count).map(move |k| (polygon[k], polygon[(k + 1) % n]))
+}
+
+/// Distance from `p` to the convex outline `polygon` (counter-clockwise vertices; two for a
+/// segment): zero inside.
+pub fn distance_point_polygon(p: Point, polygon: &[Point]) -> f64 {
+    if inside_convex(p, polygon) {
+        return 0.0;
+    }
+    edges(polygon)
+        .map(|(a, b)| distance_point_segment(p, a, b))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Distance between two convex outlines (counter-clockwise vertices; two for a segment):
+/// zero when they overlap, one inside the other included.
+pub fn distance_polygon_polygon(a: &[Point], b: &[Point]) -> f64 {
+    if a.iter().any(|&p| inside_convex(p, b)) || b.iter().any(|&p| inside_convex(p, a)) {
+        return 0.0;
+    }
+    let mut best = f64::INFINITY;
+    for (p1, p2) in edges(a) {
+        for (q1, q2) in edges(b) {
+            best = best.min(distance_segment_segment(p1, p2, q1, q2));
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,5 +248,47 @@ mod tests {
             a,
             b
         ));
+    }
+
+    #[test]
+    fn hull_drops_inner_and_collinear_points() {
+        let points = [
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [1.0, 0.0],
+            [1.0, 0.5],
+            [2.0, 2.0],
+            [0.0, 2.0],
+        ];
+        assert_eq!(convex_hull(&points), vec![0, 1, 4, 5]);
+        assert_eq!(
+            convex_hull(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]),
+            vec![0, 2]
+        );
+        assert_eq!(convex_hull(&[[1.0, 1.0], [0.0, 0.0]]), vec![1, 0]);
+    }
+
+    #[test]
+    fn polygon_distances_see_containment() {
+        let square = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]];
+        assert_eq!(distance_point_polygon([1.0, 1.0], &square), 0.0);
+        assert!((distance_point_polygon([3.0, 1.0], &square) - 1.0).abs() < 1e-15);
+        // A segment wholly inside, one crossing, one apart.
+        assert_eq!(
+            distance_polygon_polygon(&square, &[[0.5, 0.5], [1.5, 1.5]]),
+            0.0
+        );
+        assert_eq!(
+            distance_polygon_polygon(&square, &[[-1.0, 1.0], [3.0, 1.0]]),
+            0.0
+        );
+        let apart = distance_polygon_polygon(&square, &[[3.0, 0.0], [3.0, 2.0]]);
+        assert!((apart - 1.0).abs() < 1e-15);
+        // Two segments: the same as the segment-segment distance.
+        let (p, q) = ([[0.0, 0.0], [2.0, 0.0]], [[0.0, 0.5], [2.0, 0.5]]);
+        assert_eq!(
+            distance_polygon_polygon(&p, &q),
+            distance_segment_segment(p[0], p[1], q[0], q[1])
+        );
     }
 }

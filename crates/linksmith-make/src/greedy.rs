@@ -3,6 +3,9 @@
 //! allow (inserting a layer keeps the order of all others, so nothing placed breaks). Many
 //! orders are tried (degree order, seeded random orders, and iterated greedy, which
 //! replaces links layer by layer); the best result seeds the MILP as an upper bound.
+//!
+//! The items layered are parts (bars and plates, see `crate::plates`); "link" here means a
+//! part.
 
 use crate::problem::Problem;
 
@@ -38,8 +41,8 @@ struct Incidence {
 
 impl Incidence {
     fn new(problem: &Problem) -> Self {
-        let mut attached = vec![Vec::new(); problem.links];
-        let mut obstacle = vec![Vec::new(); problem.links];
+        let mut attached = vec![Vec::new(); problem.parts];
+        let mut obstacle = vec![Vec::new(); problem.parts];
         for (p, pin) in problem.pins.iter().enumerate() {
             for &e in &pin.attached {
                 attached[e].push(p);
@@ -66,7 +69,7 @@ fn admissible(
     let coord = |e: usize| 2 * layer[e] + 1;
     if c % 2 == 1 {
         let l = (c - 1) / 2;
-        if (0..problem.links).any(|y| layer[y] == l && problem.conflict[x][y]) {
+        if (0..problem.parts).any(|y| layer[y] == l && problem.conflict[x][y]) {
             return false;
         }
     }
@@ -118,7 +121,7 @@ fn put(layer: &mut [usize], count: usize, x: usize, c: usize) -> usize {
 
 /// Places links in `order`; `None` when some link has no admissible place.
 fn place_in_order(problem: &Problem, incidence: &Incidence, order: &[usize]) -> Option<Vec<usize>> {
-    let mut layer = vec![UNSET; problem.links];
+    let mut layer = vec![UNSET; problem.parts];
     let mut count = 0usize;
     for &x in order {
         let join = (0..count)
@@ -169,11 +172,11 @@ pub(crate) fn exists_layering(problem: &Problem, node_limit: usize) -> Option<bo
         Some(false)
     }
     let incidence = Incidence::new(problem);
-    let mut order: Vec<usize> = (0..problem.links).collect();
+    let mut order: Vec<usize> = (0..problem.parts).collect();
     order.sort_by_key(|&e| {
         std::cmp::Reverse(incidence.obstacle[e].len() + incidence.attached[e].len())
     });
-    let mut layer = vec![UNSET; problem.links];
+    let mut layer = vec![UNSET; problem.parts];
     let mut nodes = 0;
     descend(
         problem, &incidence, &order, &mut layer, 0, &mut nodes, node_limit,
@@ -187,7 +190,7 @@ fn layer_count(layers: &[usize]) -> usize {
 /// The best greedy layering found over `rounds` orders (seeded, deterministic); `None` when
 /// every order got stuck.
 pub(crate) fn greedy_layering(problem: &Problem, rounds: usize, seed: u64) -> Option<Vec<usize>> {
-    let n = problem.links;
+    let n = problem.parts;
     if n == 0 {
         return Some(Vec::new());
     }
@@ -248,7 +251,7 @@ mod tests {
             conflict[b][a] = true;
         }
         Problem {
-            links,
+            parts: links,
             conflict,
             pins,
         }

@@ -6,10 +6,12 @@ use std::time::{Duration, Instant};
 use linksmith_mech::Mechanism;
 use serde::{Deserialize, Serialize};
 
-use crate::collision::{CollisionReport, collisions};
+use crate::collision::{CollisionReport, collisions_of_parts};
 use crate::error::{Error, Result};
 use crate::greedy::{exists_layering, greedy_layering};
 use crate::milp::{self, MilpOutcome};
+use crate::motion::Motion;
+use crate::plates::{Part, PartKind, bars};
 use crate::problem::Problem;
 use crate::tabu::tabu_layering;
 
@@ -37,6 +39,9 @@ pub struct LayerOptions {
     pub max_layers: Option<usize>,
     /// Orders tried by the greedy heuristic that seeds the MILP. Default 400.
     pub greedy_rounds: usize,
+    /// Cut each rigid group of links (triangulated links, see [`crate::plates`]) as one
+    /// plate on one layer. Default true; false makes every link a bar of its own.
+    pub plates: bool,
 }
 
 impl Default for LayerOptions {
@@ -48,6 +53,7 @@ impl Default for LayerOptions {
             time_limit: Duration::from_secs(10),
             max_layers: None,
             greedy_rounds: 400,
+            plates: true,
         }
     }
 }
@@ -97,13 +103,21 @@ pub struct PinSpan {
     pub span: [usize; 2],
 }
 
-/// A layer per link, and how it was found.
+/// A layer per part (and so per link), and how it was found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Layering {
     /// Number of layers used (layers are `0..layers`, 0 at the bottom).
     pub layers: usize,
-    /// Layer of each link, in the mechanism's edge order.
+    /// Layer of each link, in the mechanism's edge order (a plate's links share its layer).
     pub link_layers: Vec<usize>,
+    /// The parts that were layered: plates and bars, every link in exactly one. Empty
+    /// (in a layering written before plates existed) means every link is a bar.
+    #[serde(default)]
+    pub parts: Vec<Part>,
+    /// Rigid groups that [`layer_assignment`] cut as bars because their plate's hull
+    /// blocked every stacking (their links are bars in `parts`).
+    #[serde(default)]
+    pub split_plates: Vec<Part>,
     /// Span of every free joint's pin. Ground joints carry no pin through the stack: each
     /// link is grounded from its own side.
     pub pins: Vec<PinSpan>,
@@ -119,19 +133,59 @@ pub struct Layering {
 }
 
 impl Layering {
-    /// Builds the result from per-link layers (compacted to `0..layers`).
+    /// Builds the result from per-link layers (compacted to `0..layers`), every link a bar.
     pub fn from_link_layers(mechanism: &Mechanism, link_layers: &[usize]) -> Self {
-        let link_layers = compact(link_layers);
-        let layers = link_layers.iter().map(|&l| l + 1).max().unwrap_or(0);
+        Self::from_part_layers(mechanism, bars(mechanism), link_layers)
+    }
+
+    /// Builds the result from `parts` (covering every link once) and a layer per part
+    /// (compacted to `0..layers`).
+    pub fn from_part_layers(
+        mechanism: &Mechanism,
+        parts: Vec<Part>,
+        part_layers: &[usize],
+    ) -> Self {
+        let part_layers = compact(part_layers);
+        let mut link_layers = vec![0; mechanism.edges().len()];
+        for (part, &layer) in parts.iter().zip(&part_layers) {
+            for &e in &part.links {
+                link_layers[e] = layer;
+            }
+        }
+        let layers = part_layers.iter().map(|&l| l + 1).max().unwrap_or(0);
         Self {
             layers,
             pins: pin_spans(mechanism, &link_layers),
             link_layers,
+            parts,
+            split_plates: Vec::new(),
             optimal: false,
             greedy_fallback: false,
             lower_bound: 0,
             seconds: 0.0,
         }
+    }
+
+    /// The layer of part `part` (an index into [`Layering::parts`]).
+    pub fn part_layer(&self, part: usize) -> usize {
+        self.link_layers[self.parts[part].links[0]]
+    }
+
+    /// The parts, or every link a bar when the layering lists none.
+    pub fn parts_or_bars(&self, mechanism: &Mechanism) -> Vec<Part> {
+        if self.parts.is_empty() {
+            bars(mechanism)
+        } else {
+            self.parts.clone()
+        }
+    }
+
+    /// The number of plates.
+    pub fn plate_count(&self) -> usize {
+        self.parts
+            .iter()
+            .filter(|p| p.kind == PartKind::Plate)
+            .count()
     }
 
     /// The links on `layer`, as edge indices.
@@ -178,24 +232,130 @@ pub fn pin_spans(mechanism: &Mechanism, link_layers: &[usize]) -> Vec<PinSpan> {
 /// Errors: [`Error::Locks`] when the mechanism cannot move through its crank-angle range,
 /// [`Error::NotManufacturable`] (naming a minimal conflict) when no stacking exists,
 /// [`Error::TooManyLayers`] above `options.max_layers`.
+///
+/// With `options.plates`, each rigid group is one plate. A plate's hull is larger than its
+/// bars, so it can block every stacking (a big plate that pins of other links must cross);
+/// then the plates in the blocking set are cut as bars instead and the layering is solved
+/// again, down to bars only (listed in [`Layering::split_plates`]).
 pub fn layer_assignment(mechanism: &Mechanism, options: &LayerOptions) -> Result<Layering> {
-    let report = collisions(mechanism, options)?;
-    layer_assignment_for(mechanism, &report, options)
+    options.validate()?;
+    let started = Instant::now();
+    let motion = Motion::replay(mechanism, options.steps)?;
+    let mut parts = if options.plates {
+        crate::plates::parts(mechanism)
+    } else {
+        bars(mechanism)
+    };
+    let mut split = Vec::new();
+    loop {
+        let report = collisions_of_parts(mechanism, &motion, parts.clone(), options);
+        // Each attempt gets the full time limit: the last one, on fewer plates, is the one
+        // whose result counts.
+        let problem = match attempt(mechanism, &report, options, Instant::now()) {
+            Attempt::Done(result) => {
+                return result.map(|mut layering| {
+                    layering.split_plates = split;
+                    layering.seconds = started.elapsed().as_secs_f64();
+                    layering
+                });
+            }
+            Attempt::Infeasible(problem) => problem,
+        };
+        let (kept, minimal) = minimal_conflict(&problem, options.time_limit);
+        // The plates among the conflict's parts. With none, bars alone block (the kept set
+        // contains a minimal conflict even when it was not reduced in time), and cutting
+        // plates as bars cannot help.
+        let mut blocking: Vec<usize> = kept
+            .iter()
+            .flat_map(|&(joint, obstacle)| {
+                let attached = problem
+                    .pins
+                    .iter()
+                    .find(|pin| pin.joint == joint)
+                    .map(|pin| pin.attached.clone())
+                    .unwrap_or_default();
+                attached.into_iter().chain([obstacle])
+            })
+            .filter(|&p| report.parts[p].kind == PartKind::Plate)
+            .collect();
+        if blocking.is_empty() {
+            return Err(Error::NotManufacturable {
+                conflict: describe_conflict(mechanism, &report, &kept, minimal),
+            });
+        }
+        blocking.sort_unstable();
+        blocking.dedup();
+        let mut next = Vec::new();
+        for (p, part) in parts.into_iter().enumerate() {
+            if blocking.binary_search(&p).is_ok() {
+                next.extend(part.links.iter().map(|&e| {
+                    let [i, j] = mechanism.edges()[e];
+                    crate::plates::bar(e, i, j)
+                }));
+                split.push(part);
+            } else {
+                next.push(part);
+            }
+        }
+        next.sort_by_key(|part| part.links[0]);
+        parts = next;
+    }
 }
 
 /// [`layer_assignment`] on an existing collision report of `mechanism`.
+///
+/// The parts are the report's as they are: no plate is split when they block every
+/// stacking (see [`layer_assignment`]).
 pub fn layer_assignment_for(
     mechanism: &Mechanism,
     report: &CollisionReport,
     options: &LayerOptions,
 ) -> Result<Layering> {
     options.validate()?;
-    let started = Instant::now();
-    let problem = Problem::new(mechanism.edges(), mechanism.ground(), report);
+    match attempt(mechanism, report, options, Instant::now()) {
+        Attempt::Done(result) => result,
+        Attempt::Infeasible(problem) => {
+            let (kept, minimal) = minimal_conflict(&problem, options.time_limit);
+            Err(Error::NotManufacturable {
+                conflict: describe_conflict(mechanism, report, &kept, minimal),
+            })
+        }
+    }
+}
+
+/// The outcome of one layering attempt on fixed parts.
+enum Attempt {
+    /// A layering, or an error other than infeasibility.
+    Done(Result<Layering>),
+    /// No stacking of these parts exists.
+    Infeasible(Problem),
+}
+
+fn attempt(
+    mechanism: &Mechanism,
+    report: &CollisionReport,
+    options: &LayerOptions,
+    started: Instant,
+) -> Attempt {
+    match solve(mechanism, report, options, started) {
+        Ok(Ok(layering)) => Attempt::Done(Ok(layering)),
+        Ok(Err(problem)) => Attempt::Infeasible(problem),
+        Err(error) => Attempt::Done(Err(error)),
+    }
+}
+
+/// The layering of the report's parts; `Ok(Err(problem))` when none exists.
+fn solve(
+    mechanism: &Mechanism,
+    report: &CollisionReport,
+    options: &LayerOptions,
+    started: Instant,
+) -> Result<Result<Layering, Problem>> {
+    let problem = Problem::new(mechanism.ground(), report);
     let lower_bound = problem.clique_bound();
     let greedy = greedy_layering(&problem, options.greedy_rounds, 0x5eed);
     let finish = |layers: &[usize], optimal: bool, fallback: bool| -> Result<Layering> {
-        let mut layering = Layering::from_link_layers(mechanism, layers);
+        let mut layering = Layering::from_part_layers(mechanism, report.parts.clone(), layers);
         layering.optimal = optimal || layering.layers <= lower_bound;
         layering.greedy_fallback = fallback;
         layering.lower_bound = lower_bound;
@@ -226,9 +386,9 @@ pub fn layer_assignment_for(
     if let (Some(g), Some(ub)) = (&greedy, upper)
         && ub <= lower_bound
     {
-        return finish(g, true, false);
+        return finish(g, true, false).map(Ok);
     }
-    let k = upper.unwrap_or(problem.links);
+    let k = upper.unwrap_or(problem.parts);
     let outcome = milp::solve(
         &problem,
         k,
@@ -240,11 +400,11 @@ pub fn layer_assignment_for(
     match (outcome, greedy) {
         (MilpOutcome::Solved { layers, optimal }, greedy) => {
             if problem.satisfied_by(&layers) {
-                finish(&layers, optimal, false)
+                finish(&layers, optimal, false).map(Ok)
             } else if let Some(g) = greedy {
                 // A solver answer that fails the model's own constraints (rounding) is not
                 // trusted.
-                finish(&g, false, true)
+                finish(&g, false, true).map(Ok)
             } else {
                 Err(Error::Solver(
                     "the MILP returned an invalid layering".into(),
@@ -253,12 +413,10 @@ pub fn layer_assignment_for(
         }
         (MilpOutcome::Infeasible, Some(g)) => {
             // Cannot happen with the greedy layering as a feasible point; keep it.
-            finish(&g, false, true)
+            finish(&g, false, true).map(Ok)
         }
-        (MilpOutcome::Infeasible, None) => Err(Error::NotManufacturable {
-            conflict: describe_conflict(mechanism, &problem, options.time_limit),
-        }),
-        (MilpOutcome::GaveUp(_), Some(g)) => finish(&g, false, true),
+        (MilpOutcome::Infeasible, None) => Ok(Err(problem)),
+        (MilpOutcome::GaveUp(_), Some(g)) => finish(&g, false, true).map(Ok),
         (MilpOutcome::GaveUp(reason), None) => Err(Error::Solver(format!(
             "{reason} (no greedy layering either; raise the time limit)"
         ))),
@@ -277,8 +435,8 @@ fn improve(
     let mut best = match greedy {
         Some(g) => g,
         None => {
-            let start = vec![0; problem.links];
-            tabu_layering(problem, problem.links, &start, deadline, ITERATIONS, 11)?
+            let start = vec![0; problem.parts];
+            tabu_layering(problem, problem.parts, &start, deadline, ITERATIONS, 11)?
         }
     };
     loop {
@@ -308,16 +466,17 @@ fn feasible(problem: &Problem, time_limit: Duration) -> Option<bool> {
     if let Some(answer) = exists_layering(problem, 200_000) {
         return Some(answer);
     }
-    match milp::solve(problem, problem.links, 1, None, time_limit, false) {
+    match milp::solve(problem, problem.parts, 1, None, time_limit, false) {
         Ok(MilpOutcome::Solved { .. }) => Some(true),
         Ok(MilpOutcome::Infeasible) => Some(false),
         _ => None,
     }
 }
 
-/// A minimal set of pin obstructions that cannot all be avoided (a deletion filter: drop
-/// each obstruction in turn and keep it dropped if the rest stays infeasible), in words.
-fn describe_conflict(mechanism: &Mechanism, problem: &Problem, time_limit: Duration) -> String {
+/// A minimal set of pin obstructions `(joint, part)` that cannot all be avoided (a deletion
+/// filter: drop each obstruction in turn and keep it dropped if the rest stays
+/// infeasible), and whether it was reduced to a minimal one within `time_limit`.
+fn minimal_conflict(problem: &Problem, time_limit: Duration) -> (Vec<(usize, usize)>, bool) {
     let deadline = Instant::now() + time_limit;
     let mut kept = problem.obstructions();
     let mut minimal = true;
@@ -344,18 +503,28 @@ fn describe_conflict(mechanism: &Mechanism, problem: &Problem, time_limit: Durat
             }
         }
     }
+    (kept, minimal)
+}
+
+/// A conflict from [`minimal_conflict`] in words.
+fn describe_conflict(
+    mechanism: &Mechanism,
+    report: &CollisionReport,
+    kept: &[(usize, usize)],
+    minimal: bool,
+) -> String {
     let edges = mechanism.edges();
-    let link = |e: usize| format!("link ({}, {})", edges[e][0], edges[e][1]);
+    let name = |p: usize| report.parts[p].describe(edges);
     let mut parts = Vec::new();
-    for &(joint, obstacle) in &kept {
-        let own: Vec<String> = (0..edges.len())
-            .filter(|&e| edges[e].contains(&joint))
-            .map(link)
+    for &(joint, obstacle) in kept {
+        let own: Vec<String> = (0..report.parts.len())
+            .filter(|&p| report.parts[p].contains_joint(joint))
+            .map(name)
             .collect();
         parts.push(format!(
             "the pin of joint {joint} (holding {}) passes over {}",
             own.join(", "),
-            link(obstacle)
+            name(obstacle)
         ));
     }
     let mut text = parts.join("; ");

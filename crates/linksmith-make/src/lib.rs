@@ -1,17 +1,20 @@
-//! Manufacturability for LinkSmith: can a linkage be built from flat bars stacked in
+//! Manufacturability for LinkSmith: can a linkage be built from flat parts stacked in
 //! layers and joined by conventional pins, and how.
 //!
 //! A linkage that traces the curve but cannot be assembled is useless. This crate
 //!
-//! 1. replays the motion and finds which links collide and which links a free pin passes
+//! 1. groups the links into parts ([`plates`]): each rigid group of triangulated links is
+//!    one plate (the convex hull of its joints), every other link a bar;
+//! 2. replays the motion and finds which parts collide and which parts a free pin passes
 //!    over ([`collisions`] gives a [`CollisionReport`]);
-//! 2. assigns every link an integer layer with the fewest layers, as the LInK paper's
+//! 3. assigns every part an integer layer with the fewest layers, as the LInK paper's
 //!    mixed-integer linear program in an assignment form ([`layer_assignment`] gives a
 //!    [`Layering`], seeded by a greedy layering, with a time limit and a flagged greedy
 //!    fallback; an impossible stacking is [`Error::NotManufacturable`], naming the
 //!    conflict);
-//! 3. checks a layering by an independent replay ([`verify`]);
-//! 4. writes what is needed to build it ([`fabrication`]): the layer table, an animated 3-D
+//! 4. checks a layering by an independent replay ([`verify`]), plates as rigid bodies;
+//! 5. checks that every part can be cut at the chosen scale, hole and bar width, and
+//!    writes what is needed to build it ([`fabrication`]): the layer table, an animated 3-D
 //!    view as one HTML file, one SVG cutting sheet per layer, a DXF, and the mechanism in
 //!    pylinkage's JSON format.
 //!
@@ -40,12 +43,13 @@ mod greedy;
 mod layering;
 mod milp;
 mod motion;
+pub mod plates;
 mod problem;
 mod tabu;
 mod verify;
 
 pub use collision::{
-    CONTACT_TOLERANCE_FRACTION, CollisionReport, ContactCause, LinkContact, PinObstruction,
+    CONTACT_TOLERANCE_FRACTION, CollisionReport, ContactCause, PartContact, PinObstruction,
     collisions, collisions_in_motion,
 };
 pub use error::{Error, Result};
@@ -55,4 +59,5 @@ pub use layering::{
 };
 pub use milp::BACKEND;
 pub use motion::{Motion, median_link_length};
+pub use plates::{Part, PartKind};
 pub use verify::{VERIFY_TOLERANCE_FRACTION, verify, verify_with_tolerance};

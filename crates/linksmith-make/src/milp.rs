@@ -23,6 +23,9 @@
 //! over j's links. Colliding links on different layers is the clique constraint; the
 //! disjunction "above or below the pin" is exact because `s[j][l]` is forced to 1 on every
 //! layer between two of j's links.
+//!
+//! The items layered are parts (bars and plates, see `crate::plates`); "link" here means a
+//! part.
 
 use std::time::Duration;
 
@@ -62,7 +65,7 @@ pub(crate) fn solve(
     time_limit: Duration,
     minimise: bool,
 ) -> Result<MilpOutcome> {
-    let n = problem.links;
+    let n = problem.parts;
     let k = max_layers;
     if n == 0 {
         return Ok(MilpOutcome::Solved {

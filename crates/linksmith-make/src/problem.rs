@@ -1,34 +1,35 @@
-//! The abstract layering problem: links, which pairs may not share a layer, and which links
-//! each free pin must clear. Both the greedy heuristic and the MILP work on this form.
+//! The abstract layering problem: parts (bars and plates), which pairs may not share a
+//! layer, and which parts each free pin must clear. Both the greedy heuristic and the MILP
+//! work on this form.
 
 use crate::collision::CollisionReport;
 
-/// A free joint's pin: the links it holds and the links it must stay clear of.
+/// A free joint's pin: the parts it holds and the parts it must stay clear of.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Pin {
     /// The joint.
     pub joint: usize,
-    /// Edge indices of its own links (its span must cover their layers).
+    /// Its own parts (its span must cover their layers).
     pub attached: Vec<usize>,
-    /// Edge indices of links it passes over (each must lie outside its span).
+    /// Parts it passes over (each must lie outside its span).
     pub obstacles: Vec<usize>,
 }
 
-/// Links `0..links`, a symmetric conflict matrix, and the pins.
+/// Parts `0..parts`, a symmetric conflict matrix, and the pins.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Problem {
-    pub links: usize,
+    pub parts: usize,
     pub conflict: Vec<Vec<bool>>,
     pub pins: Vec<Pin>,
 }
 
 impl Problem {
-    /// Builds the problem from a collision report on a mechanism with `edges` and `ground`.
-    pub fn new(edges: &[[usize; 2]], ground: &[bool], report: &CollisionReport) -> Self {
-        let links = edges.len();
-        let mut conflict = vec![vec![false; links]; links];
+    /// Builds the problem from a collision report on a mechanism with `ground` joints.
+    pub fn new(ground: &[bool], report: &CollisionReport) -> Self {
+        let parts = report.parts.len();
+        let mut conflict = vec![vec![false; parts]; parts];
         for contact in &report.contacts {
-            let [a, b] = contact.links;
+            let [a, b] = contact.parts;
             conflict[a][b] = true;
             conflict[b][a] = true;
         }
@@ -37,12 +38,14 @@ impl Problem {
             if ground[joint] {
                 continue;
             }
-            let attached: Vec<usize> = (0..links).filter(|&e| edges[e].contains(&joint)).collect();
+            let attached: Vec<usize> = (0..parts)
+                .filter(|&p| report.parts[p].contains_joint(joint))
+                .collect();
             let mut obstacles: Vec<usize> = report
                 .obstructions
                 .iter()
                 .filter(|o| o.joint == joint)
-                .map(|o| o.link)
+                .map(|o| o.part)
                 .collect();
             obstacles.sort_unstable();
             obstacles.dedup();
@@ -53,7 +56,7 @@ impl Problem {
             });
         }
         Self {
-            links,
+            parts,
             conflict,
             pins,
         }
@@ -64,7 +67,7 @@ impl Problem {
         let mut out = self.clone();
         for pin in &mut out.pins {
             let joint = pin.joint;
-            pin.obstacles.retain(|&link| keep(joint, link));
+            pin.obstacles.retain(|&part| keep(joint, part));
         }
         out
     }
@@ -77,7 +80,7 @@ impl Problem {
             .collect()
     }
 
-    /// The span `[min, max]` of the layers of `pin`'s links under `layers`.
+    /// The span `[min, max]` of the layers of `pin`'s parts under `layers`.
     pub fn span(pin: &Pin, layers: &[usize]) -> [usize; 2] {
         let lo = pin.attached.iter().map(|&e| layers[e]).min().unwrap_or(0);
         let hi = pin.attached.iter().map(|&e| layers[e]).max().unwrap_or(0);
@@ -86,11 +89,11 @@ impl Problem {
 
     /// True when `layers` satisfies every constraint of the problem.
     pub fn satisfied_by(&self, layers: &[usize]) -> bool {
-        if layers.len() != self.links {
+        if layers.len() != self.parts {
             return false;
         }
-        for a in 0..self.links {
-            for b in a + 1..self.links {
+        for a in 0..self.parts {
+            for b in a + 1..self.parts {
                 if self.conflict[a][b] && layers[a] == layers[b] {
                     return false;
                 }
@@ -107,9 +110,9 @@ impl Problem {
     /// Size of a largest clique of the conflict graph: a lower bound on the layer count.
     pub fn clique_bound(&self) -> usize {
         let mut best = Vec::new();
-        let all: Vec<usize> = (0..self.links).collect();
+        let all: Vec<usize> = (0..self.parts).collect();
         self.expand(&mut Vec::new(), all, &mut best);
-        best.len().max(usize::from(self.links > 0))
+        best.len().max(usize::from(self.parts > 0))
     }
 
     fn expand(&self, current: &mut Vec<usize>, candidates: Vec<usize>, best: &mut Vec<usize>) {
@@ -142,7 +145,7 @@ impl Problem {
     /// Cliques of the conflict graph that together cover every conflicting pair (and every
     /// link): each is grown greedily from an uncovered pair.
     pub fn clique_cover(&self) -> Vec<Vec<usize>> {
-        let n = self.links;
+        let n = self.parts;
         let mut covered = vec![vec![false; n]; n];
         let mut in_some = vec![false; n];
         let mut cliques = Vec::new();

@@ -2,6 +2,9 @@
 //! pin constraints counted as violations): with `k` layers, links move one at a time to
 //! the layer that lowers the number of violated constraints most, recently left layers are
 //! tabu for a while, and a layering with no violation is a feasible layering in `k` layers.
+//!
+//! The items layered are parts (bars and plates, see `crate::plates`); "link" here means a
+//! part.
 
 use std::time::Instant;
 
@@ -32,7 +35,7 @@ struct Search<'a> {
 
 impl<'a> Search<'a> {
     fn new(problem: &'a Problem) -> Self {
-        let n = problem.links;
+        let n = problem.parts;
         let neighbours = (0..n)
             .map(|a| (0..n).filter(|&b| problem.conflict[a][b]).collect())
             .collect();
@@ -84,7 +87,7 @@ impl<'a> Search<'a> {
     }
 
     fn total_cost(&self, z: &[usize]) -> usize {
-        let n = self.problem.links;
+        let n = self.problem.parts;
         let mut cost = 0;
         for a in 0..n {
             cost += self.neighbours[a]
@@ -111,7 +114,7 @@ pub(crate) fn tabu_layering(
     max_iterations: usize,
     seed: u64,
 ) -> Option<Vec<usize>> {
-    let n = problem.links;
+    let n = problem.parts;
     if n == 0 || k == 0 {
         return (n == 0).then(Vec::new);
     }
@@ -192,7 +195,7 @@ mod tests {
             conflict[b][a] = true;
         }
         let problem = Problem {
-            links: n,
+            parts: n,
             conflict,
             pins: vec![Pin {
                 joint: 0,

@@ -1,6 +1,7 @@
 //! The published LInK alphabet solutions: our layer count beside the reference's
-//! `max(layers_z) + 1` (Gurobi, 20 s limit), every layering checked by the replay checker.
-//! Run with `--nocapture` for the table.
+//! `max(layers_z) + 1` (Gurobi, 20 s limit), with every link a bar (as LInK does) and with
+//! rigid groups cut as plates, every layering checked by the replay checker. Run with
+//! `--nocapture` for the table and the totals.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -34,6 +35,10 @@ fn mechanism(solution: &serde_json::Value) -> Mechanism {
     Mechanism::from_json_str(&spec.to_string(), "alphabet fixture").expect("valid mechanism")
 }
 
+/// Total layers over the 26 letters with bars only, measured with the 2 s limit below in a
+/// release build before plates existed; plates must need fewer in total.
+const BARS_ONLY_TOTAL: usize = 293;
+
 #[test]
 fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
     let Some(data) = fixture() else { return };
@@ -54,7 +59,8 @@ fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
     let dump = std::env::var_os("LAYER_DUMP_DIR").map(PathBuf::from);
     let mut times = Vec::new();
     let mut failures = Vec::new();
-    println!("letter links reference ours lower optimal fallback verified seconds");
+    let (mut total_bars, mut total_plates, mut total_reference) = (0, 0, 0);
+    println!("letter links reference bars plates parts lower optimal fallback verified seconds");
     for solution in solutions {
         let letter = solution["letter"].as_str().unwrap();
         let mech = mechanism(solution);
@@ -70,25 +76,51 @@ fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
         if let Some(f) = fraction {
             opts.clearance = Some(f * linksmith_make::median_link_length(&mech));
         }
-        let layering = match layer_assignment(&mech, &opts) {
-            Ok(layering) => layering,
-            Err(error) => {
+        let bars_options = LayerOptions {
+            plates: false,
+            ..opts.clone()
+        };
+        let (bars, layering) = match (
+            layer_assignment(&mech, &bars_options),
+            layer_assignment(&mech, &opts),
+        ) {
+            (Ok(bars), Ok(layering)) => (bars, layering),
+            (Err(error), _) | (_, Err(error)) => {
                 failures.push(format!("{letter}: {error}"));
                 continue;
             }
         };
-        let violations = verify(&mech, &layering, 200);
+        for checked in [&bars, &layering] {
+            let violations = verify(&mech, checked, 200);
+            if !violations.is_empty() {
+                failures.push(format!("{letter}: invalid layering: {violations:?}"));
+            }
+        }
+        let verified = failures
+            .iter()
+            .all(|f| !f.starts_with(&format!("{letter}:")));
         times.push(layering.seconds);
+        total_bars += bars.layers;
+        total_plates += layering.layers;
+        total_reference += reference;
         println!(
-            "{letter} {:>3} {:>3} {:>3} {:>3} {:>5} {:>5} {:>5} {:.3}",
+            "{letter} {:>3} {:>3} {:>3} {:>3} {:>2}p{:<2} {:>3} {:>5} {:>5} {:>5} {:.3}{}",
             mech.edges().len(),
             reference,
+            bars.layers,
             layering.layers,
+            layering.parts.len(),
+            layering.plate_count(),
             layering.lower_bound,
             layering.optimal,
             layering.greedy_fallback,
-            violations.is_empty(),
-            layering.seconds
+            verified,
+            layering.seconds,
+            if layering.split_plates.is_empty() {
+                String::new()
+            } else {
+                format!(" ({} plates cut as bars)", layering.split_plates.len())
+            }
         );
         if let Some(dir) = &dump {
             std::fs::create_dir_all(dir).unwrap();
@@ -97,16 +129,22 @@ fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
                 mech.to_json_pretty(),
             )
             .unwrap();
-            let out = serde_json::json!({
-                "layers": layering.layers,
-                "links": mech.edges().iter().zip(&layering.link_layers)
-                    .map(|(e, z)| serde_json::json!({"joints": e, "layer": z})).collect::<Vec<_>>(),
-                "pins": layering.pins.iter().map(|p| serde_json::json!({"joint": p.joint, "span": p.span})).collect::<Vec<_>>(),
-            });
-            std::fs::write(dir.join(format!("{letter}.layers.json")), out.to_string()).unwrap();
-        }
-        if !violations.is_empty() {
-            failures.push(format!("{letter}: invalid layering: {violations:?}"));
+            for (suffix, written) in [("bars", &bars), ("plates", &layering)] {
+                let out = serde_json::json!({
+                    "layers": written.layers,
+                    "links": mech.edges().iter().zip(&written.link_layers)
+                        .map(|(e, z)| serde_json::json!({"joints": e, "layer": z})).collect::<Vec<_>>(),
+                    "pins": written.pins.iter().map(|p| serde_json::json!({"joint": p.joint, "span": p.span})).collect::<Vec<_>>(),
+                    "parts": written.parts.iter().enumerate().map(|(p, part)| serde_json::json!({
+                        "kind": part.kind, "links": part.links, "joints": part.joints,
+                        "layer": written.part_layer(p)})).collect::<Vec<_>>(),
+                });
+                std::fs::write(
+                    dir.join(format!("{letter}.{suffix}.layers.json")),
+                    out.to_string(),
+                )
+                .unwrap();
+            }
         }
         if layering.layers > reference {
             failures.push(format!(
@@ -114,6 +152,14 @@ fn alphabet_layerings_are_valid_and_use_no_more_layers_than_the_reference() {
                 layering.layers
             ));
         }
+    }
+    println!("total layers: reference {total_reference}, bars {total_bars}, plates {total_plates}");
+    if failures.is_empty() {
+        assert!(
+            total_plates < total_bars && total_plates < BARS_ONLY_TOTAL,
+            "plates need {total_plates} layers in total, bars {total_bars} \
+             ({BARS_ONLY_TOTAL} measured)"
+        );
     }
     times.sort_by(f64::total_cmp);
     if !times.is_empty() {

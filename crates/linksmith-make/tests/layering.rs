@@ -4,8 +4,8 @@ use std::path::Path;
 
 use linksmith_make::fabrication::{FabricationOptions, build_files, pylinkage_json};
 use linksmith_make::{
-    Error, LayerOptions, Layering, Motion, collisions, first_manufacturable, layer_assignment,
-    verify,
+    Error, LayerOptions, Layering, Motion, Part, PartKind, collisions, first_manufacturable,
+    layer_assignment, verify,
 };
 use linksmith_mech::Mechanism;
 
@@ -54,7 +54,7 @@ fn the_checker_rejects_a_hand_made_colliding_assignment() {
     let crossed = data("crossed.json");
     let report = collisions(&crossed, &LayerOptions::default()).unwrap();
     assert!(
-        report.contacts.iter().any(|c| c.links == [0, 2]
+        report.contacts.iter().any(|c| c.parts == [0, 2]
             && matches!(c.cause, linksmith_make::ContactCause::Intersect { .. }))
     );
     let layering = layer_assignment(&crossed, &LayerOptions::default()).unwrap();
@@ -83,12 +83,20 @@ fn the_checker_rejects_a_pin_passing_through_a_link() {
     );
 }
 
+/// Every link a bar of its own (the layering before plates).
+fn bars_only() -> LayerOptions {
+    LayerOptions {
+        plates: false,
+        ..LayerOptions::default()
+    }
+}
+
 #[test]
 fn a_mechanism_built_to_be_unmanufacturable_is_reported() {
-    // Three pins within 0.005 mm of each other on 10 mm links: each passes over a link of
-    // another, and no stacking order clears them all.
+    // Three pins within 0.005 mm of each other on 10 mm links: as bars, each passes over a
+    // link of another, and no stacking order clears them all.
     let mechanism = data("unmanufacturable.json");
-    match layer_assignment(&mechanism, &LayerOptions::default()) {
+    match layer_assignment(&mechanism, &bars_only()) {
         Err(Error::NotManufacturable { conflict }) => {
             assert!(conflict.contains("pin of joint"), "{conflict}");
             assert!(conflict.contains("cannot all be cleared"), "{conflict}");
@@ -103,11 +111,82 @@ fn a_mechanism_built_to_be_unmanufacturable_is_reported() {
 fn synthesis_takes_the_best_candidate_that_can_be_built() {
     let bad = data("unmanufacturable.json");
     let good = data("fourbar.json");
-    let (index, layering) =
-        first_manufacturable([&bad, &good, &bad], &LayerOptions::default()).unwrap();
+    let (index, layering) = first_manufacturable([&bad, &good, &bad], &bars_only()).unwrap();
     assert_eq!(index, 1);
     assert_eq!(layering.layers, 2);
-    assert!(first_manufacturable([&bad], &LayerOptions::default()).is_none());
+    assert!(first_manufacturable([&bad], &bars_only()).is_none());
+}
+
+#[test]
+fn plates_make_the_three_pin_cluster_layerable() {
+    // The three pins in one spot are the corners of one rigid triangle (links 1-3, 1-4,
+    // 3-4): as one plate no pin passes over another part's material, so it stacks in 3
+    // layers, and the replay check agrees.
+    let mechanism = data("unmanufacturable.json");
+    let layering = layer_assignment(&mechanism, &LayerOptions::default()).unwrap();
+    assert_eq!(layering.layers, 3);
+    assert_eq!(layering.plate_count(), 3);
+    let cluster = layering
+        .parts
+        .iter()
+        .find(|p| p.joints == [1, 3, 4])
+        .expect("the triangle 1-3-4 is a plate");
+    assert_eq!(cluster.kind, PartKind::Plate);
+    assert_eq!(cluster.links, [2, 3, 4]);
+    assert!(verify(&mechanism, &layering, 200).is_empty());
+    // Its three links share one layer: judged as bars, that is a collision.
+    let as_bars = Layering::from_link_layers(&mechanism, &layering.link_layers);
+    assert!(
+        verify(&mechanism, &as_bars, 200)
+            .iter()
+            .any(|v| v.contains("share a joint")),
+    );
+}
+
+#[test]
+fn the_jansen_triangles_become_plates() {
+    // The leg's two rigid triangles are plates: fewer layers, still valid.
+    let jansen = example("jansen.json");
+    let layering = layer_assignment(&jansen, &LayerOptions::default()).unwrap();
+    assert_eq!(layering.plate_count(), 2);
+    assert!(verify(&jansen, &layering, 200).is_empty());
+    let bars = layer_assignment(&jansen, &bars_only()).unwrap();
+    assert!(
+        layering.layers <= bars.layers,
+        "{} > {}",
+        layering.layers,
+        bars.layers
+    );
+    let report = collisions(&jansen, &LayerOptions::default()).unwrap();
+    for contact in &report.contacts {
+        let [a, b] = contact.parts;
+        assert!(report.parts[a].links[0] < report.parts[b].links[0]);
+    }
+    // Every part of the report is in the layering, each on one layer.
+    assert_eq!(report.parts, layering.parts);
+    for (p, part) in layering.parts.iter().enumerate() {
+        for &e in &part.links {
+            assert_eq!(layering.link_layers[e], layering.part_layer(p));
+        }
+    }
+}
+
+#[test]
+fn the_checker_rejects_a_plate_that_is_not_rigid() {
+    // Claim the four-bar's three links are one plate: they move relative to each other.
+    let four_bar = data("fourbar.json");
+    let plate = Part {
+        kind: PartKind::Plate,
+        links: vec![0, 1, 2],
+        joints: vec![0, 1, 2, 3],
+        outline: vec![0, 1, 3, 2],
+    };
+    let layering = Layering::from_part_layers(&four_bar, vec![plate], &[0]);
+    let violations = verify(&four_bar, &layering, 50);
+    assert!(
+        violations.iter().any(|v| v.contains("is not rigid")),
+        "{violations:?}"
+    );
 }
 
 #[test]
@@ -157,7 +236,7 @@ fn build_files_are_complete_and_self_contained() {
     let jansen = example("jansen.json");
     let layering = layer_assignment(&jansen, &LayerOptions::default()).unwrap();
     let motion = Motion::replay(&jansen, 200).unwrap();
-    let files = build_files(&jansen, &layering, &motion, &FabricationOptions::default());
+    let files = build_files(&jansen, &layering, &motion, &FabricationOptions::default()).unwrap();
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
     for expected in [
         "layers.txt",
@@ -172,15 +251,19 @@ fn build_files_are_complete_and_self_contained() {
             .iter()
             .find(|f| f.name == format!("layer-{layer}.svg"))
             .unwrap();
-        // One outline and two holes per link on the layer.
-        let on_layer = layering.links_on(layer).len();
-        assert_eq!(svg.contents.matches("<circle").count(), 2 * on_layer);
+        // One outline per part on the layer, one hole per joint of each.
+        let holes: usize = (0..layering.parts.len())
+            .filter(|&p| layering.part_layer(p) == layer)
+            .map(|p| layering.parts[p].joints.len())
+            .sum();
+        assert!(holes > 0);
+        assert_eq!(svg.contents.matches("<circle").count(), holes);
         assert!(svg.contents.contains("mm\""));
         let dxf = files
             .iter()
             .find(|f| f.name == format!("layer-{layer}.dxf"))
             .unwrap();
-        assert_eq!(dxf.contents.matches("\nCIRCLE\n").count(), 2 * on_layer);
+        assert_eq!(dxf.contents.matches("\nCIRCLE\n").count(), holes);
         assert!(dxf.contents.ends_with("EOF\n"));
     }
     let html = &files
