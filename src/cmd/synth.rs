@@ -690,17 +690,18 @@ pub fn run_synthesis(
 
 fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    for (rank, solution) in result.solutions.iter().enumerate() {
-        let stem = format!("solution-{}", rank + 1);
-        write_atomic(
-            &dir.join(format!("{stem}.json")),
-            solution.mechanism.to_json_pretty().as_bytes(),
-        )?;
-        let svg = solution_svg(solution, target);
-        write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
-    }
-    for solution in &result.front {
-        let stem = format!("front-{}-joints", solution.joints());
+    let named = result
+        .solutions
+        .iter()
+        .enumerate()
+        .map(|(rank, s)| (format!("solution-{}", rank + 1), s))
+        .chain(
+            result
+                .front
+                .iter()
+                .map(|s| (format!("front-{}-joints", s.joints()), s)),
+        );
+    for (stem, solution) in named {
         write_atomic(
             &dir.join(format!("{stem}.json")),
             solution.mechanism.to_json_pretty().as_bytes(),

@@ -263,17 +263,13 @@ impl<'a> Problem<'a> {
             )
         };
         let Some(gradient) = gradient else {
-            let penalty = if self.penalties.is_empty() {
-                0.0
-            } else {
-                self.penalties.evaluate(
-                    self.linkage,
-                    &scratch.positions,
-                    self.edges,
-                    &scratch.paths,
-                    None,
-                )
-            };
+            let penalty = self.penalties.evaluate(
+                self.linkage,
+                &scratch.positions,
+                self.edges,
+                &scratch.paths,
+                None,
+            );
             return Some(ObjectiveParts {
                 chamfer,
                 ordered_raw,
@@ -305,17 +301,13 @@ impl<'a> Problem<'a> {
         }
         scratch.position_gradient.clear();
         scratch.position_gradient.resize(n, [0.0; 2]);
-        let penalty = if self.penalties.is_empty() {
-            0.0
-        } else {
-            self.penalties.evaluate(
-                self.linkage,
-                &scratch.positions,
-                self.edges,
-                &scratch.paths,
-                Some((&mut scratch.adjoint, &mut scratch.position_gradient)),
-            )
-        };
+        let penalty = self.penalties.evaluate(
+            self.linkage,
+            &scratch.positions,
+            self.edges,
+            &scratch.paths,
+            Some((&mut scratch.adjoint, &mut scratch.position_gradient)),
+        );
         backward(
             self.linkage,
             &scratch.positions,

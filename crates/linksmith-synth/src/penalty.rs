@@ -72,6 +72,9 @@ impl Penalties {
         paths: &Trajectories,
         mut gradients: Option<(&mut Adjoint, &mut [[f64; 2]])>,
     ) -> f64 {
+        if self.is_empty() {
+            return 0.0;
+        }
         let mut total = 0.0;
         let steps = paths.steps();
         if let Some(kappa) = self.transmission_cos {

@@ -43,6 +43,21 @@ fn run(target: &Target) -> linksmith_synth::SynthesisResult {
     .unwrap()
 }
 
+/// Synthesis on the test atlas with `options`.
+fn synthesize_with(
+    target: &Target,
+    options: &SynthesisOptions,
+) -> linksmith_synth::Result<linksmith_synth::SynthesisResult> {
+    synthesize(
+        target,
+        atlas(),
+        &ExactRetriever::default(),
+        options,
+        &|_| {},
+        &AtomicBool::new(false),
+    )
+}
+
 /// A small schedule without buildability limits (so that a known atlas mechanism, however
 /// sprawling, is found again).
 fn small_options() -> SynthesisOptions {
@@ -302,14 +317,7 @@ proptest::proptest! {
             front: true,
             ..small_options()
         };
-        let result = synthesize(
-            &target,
-            atlas(),
-            &ExactRetriever::default(),
-            &options,
-            &|_| {},
-            &AtomicBool::new(false),
-        );
+        let result = synthesize_with(&target, &options);
         // Refusing every candidate is an allowed answer; returning a broken one is not.
         if let Ok(result) = result {
             let diagonal = box_diagonal(&target.raw);
@@ -334,15 +342,7 @@ fn front_has_the_best_solution_of_each_joint_count() {
         max_extent: Some(8.0),
         ..small_options()
     };
-    let result = synthesize(
-        &target,
-        atlas(),
-        &ExactRetriever::default(),
-        &options,
-        &|_| {},
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let result = synthesize_with(&target, &options).unwrap();
     let joints: Vec<usize> = result.front.iter().map(|s| s.joints()).collect();
     assert!(joints.len() >= 3, "front {joints:?}");
     assert!(joints.windows(2).all(|w| w[0] < w[1]), "front {joints:?}");
@@ -388,15 +388,7 @@ fn ground_box_and_shortest_link_hold() {
         units: Some("mm".into()),
         ..small_options()
     };
-    let result = synthesize(
-        &target,
-        atlas(),
-        &ExactRetriever::default(),
-        &options,
-        &|_| {},
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let result = synthesize_with(&target, &options).unwrap();
     for s in &result.solutions {
         let m = &s.mechanism;
         assert_eq!(m.units(), Some("mm"));
@@ -467,16 +459,7 @@ fn out_of_range_options_are_refused_before_any_work() {
             "units",
         ),
     ] {
-        let error = synthesize(
-            &target,
-            atlas(),
-            &ExactRetriever::default(),
-            &options,
-            &|_| {},
-            &AtomicBool::new(false),
-        )
-        .unwrap_err()
-        .to_string();
+        let error = synthesize_with(&target, &options).unwrap_err().to_string();
         assert!(error.contains(needle), "{error}");
     }
 }
