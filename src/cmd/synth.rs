@@ -8,7 +8,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use linksmith_atlas::Atlas;
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 use linksmith_make::{LayerOptions, Layering, layer_assignment, verify};
-use linksmith_synth::{Event, Solution, SynthesisOptions, SynthesisResult, Target, synthesize};
+use linksmith_synth::{
+    Event, Solution, SynthesisOptions, SynthesisResult, Target, class_name, synthesize,
+};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -158,19 +160,6 @@ fn parse_box(text: &str) -> Result<[f64; 4], String> {
             v.len()
         )
     })
-}
-
-/// A plain name for the best mechanism with `joints` joints ("four-bar" for 5: a four-bar
-/// with a coupler point, "six-bar" for 7, ...).
-pub fn class_name(joints: usize) -> String {
-    match joints {
-        5 => "four-bar".into(),
-        7 => "six-bar".into(),
-        9 => "eight-bar".into(),
-        11 => "ten-bar".into(),
-        13 => "twelve-bar".into(),
-        n => format!("{n}-joint linkage"),
-    }
 }
 
 impl Knobs {

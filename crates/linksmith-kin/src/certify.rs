@@ -201,7 +201,6 @@ pub fn turns_fully(
     if steps < 4 {
         return check(linkage, positions, range, steps, f64::INFINITY).turns;
     }
-    let _ = range;
     let mut cosine = vec![0.0; steps];
     let mut clear = true;
     'dyads: for (step, (la, lb)) in linkage.steps.iter().zip(dyad_lengths(linkage, positions)) {

@@ -23,6 +23,6 @@ mod target;
 pub use error::{Error, Result};
 pub use pipeline::{
     CandidateView, DEFAULT_MAX_EXTENT, DEFAULT_MIN_TRANSMISSION_DEG, Event, Rejections, Solution,
-    StageCounts, SynthesisOptions, SynthesisResult, Timings, synthesize,
+    StageCounts, SynthesisOptions, SynthesisResult, Timings, class_name, synthesize,
 };
 pub use target::{TARGET_POINTS, Target};

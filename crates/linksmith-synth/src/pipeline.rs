@@ -738,6 +738,19 @@ fn joint_classes(atlas: &Atlas, max_joints: Option<usize>) -> Vec<usize> {
         .collect()
 }
 
+/// A plain name for a front entry with `joints` joints ("four-bar" for 5: a four-bar with a
+/// coupler point, "six-bar" for 7, ...), the same for every front end.
+pub fn class_name(joints: usize) -> String {
+    match joints {
+        5 => "four-bar".into(),
+        7 => "six-bar".into(),
+        9 => "eight-bar".into(),
+        11 => "ten-bar".into(),
+        13 => "twelve-bar".into(),
+        n => format!("{n}-joint linkage"),
+    }
+}
+
 /// Atlas entry `index` moved into the working frame by its registration.
 fn working_mechanism(
     atlas: &Atlas,
