@@ -45,5 +45,8 @@ pub use preprocess::{
     Closure, Normalized, Similarity, arc_length, bounding_box, centroid, detect_closed, normalize,
     partial, resample, resample_into, rms_radius, rotate, smooth,
 };
-pub use registration::{Registration, RegistrationOptions, register, register_grid_search};
+pub use registration::{
+    Registration, RegistrationOptions, SubArcRegistration, register, register_grid_search,
+    register_sub_arc,
+};
 pub use svg::{parse_svg, parse_svg_path_data};

@@ -769,10 +769,44 @@ pub fn best_sub_arc(
     options: &SubArcOptions,
 ) -> Result<SubArcMatch> {
     let m = target.len();
-    if m < 2 || path.len() < 2 {
+    check_sub_arc_inputs(m, path.len(), options)?;
+    let mut planner = FftPlanner::<f64>::new();
+    let centre = crate::preprocess::centroid(target);
+    let (k, s, reversed) = search_lengths(m, options, |k| {
+        score_windows(&mut planner, target, centre, path, k)
+    });
+    let samples = resample(path, k, true);
+    let points: Vec<[f64; 2]> = (0..m)
+        .map(|i| {
+            let j = (s + i) % k;
+            samples[if reversed { (k - j) % k } else { j }]
+        })
+        .collect();
+    let od_raw = ordered_distance_raw_at(target, &points, 0, false)?;
+    let start_index = if reversed { (k - s) % k } else { s };
+    Ok(SubArcMatch {
+        start_fraction: start_index as f64 / k as f64,
+        length_fraction: (m - 1) as f64 / k as f64,
+        reversed,
+        loop_points: k,
+        start_index,
+        od: 2.0 * PI * od_raw,
+        od_raw,
+        cd: chamfer_distance(target, &points),
+        points,
+    })
+}
+
+/// The errors [`best_sub_arc`] and [`crate::register_sub_arc`] report for their inputs.
+pub(crate) fn check_sub_arc_inputs(
+    m: usize,
+    path_len: usize,
+    options: &SubArcOptions,
+) -> Result<()> {
+    if m < 2 || path_len < 2 {
         return Err(Error::InvalidArgument {
             name: "number of points",
-            value: format!("{m} (target), {} (path)", path.len()),
+            value: format!("{m} (target), {path_len} (path)"),
             reason: "sub-arc matching needs at least 2 points in each curve",
         });
     }
@@ -792,18 +826,29 @@ pub fn best_sub_arc(
             });
         }
     }
+    Ok(())
+}
+
+/// The sub-arc length search shared by [`best_sub_arc`] and [`crate::register_sub_arc`]:
+/// every length of the grid, then [`SubArcOptions::refinements`] rounds of 10 lengths around
+/// the best at a fifth of the previous spacing. `score(k)` gives the best window
+/// `(score, start, reversed)` of the loop resampled to `k` points (lower is better); the
+/// result is the winning `(k, start, reversed)`.
+pub(crate) fn search_lengths(
+    m: usize,
+    options: &SubArcOptions,
+    mut score: impl FnMut(usize) -> (f64, usize, bool),
+) -> (usize, usize, bool) {
     let loop_points = |f: f64| (((m - 1) as f64 / f).round() as usize).max(m);
-    let mut planner = FftPlanner::<f64>::new();
-    let centre = crate::preprocess::centroid(target);
-    // (raw, fraction, K, start, reversed)
+    // (score, fraction, K, start, reversed)
     let mut best = (f64::INFINITY, 1.0, m, 0usize, false);
     let mut tried = std::collections::HashSet::new();
     let mut consider = |f: f64, best: &mut (f64, f64, usize, usize, bool)| {
         let k = loop_points(f);
         if tried.insert(k) {
-            let (raw, s, reversed) = score_windows(&mut planner, target, centre, path, k);
-            if raw < best.0 {
-                *best = (raw, f, k, s, reversed);
+            let (value, s, reversed) = score(k);
+            if value < best.0 {
+                *best = (value, f, k, s, reversed);
             }
         }
     };
@@ -830,27 +875,87 @@ pub fn best_sub_arc(
             }
         }
     }
-    let (_, _, k, s, reversed) = best;
+    (best.2, best.3, best.4)
+}
+
+/// Best window for one loop resolution `k` when the target may be moved by any similarity
+/// (rotated, scaled, shifted, and mirrored when `mirrors` holds `true`): `(residual, start,
+/// reversed, mirrored)`, the residual being the mean squared distance after the best fit
+/// measured in the *target's* units, so windows of any size compare fairly.
+///
+/// With the target centred (`z`, energy `E_z`) and a window `w` of `M` samples (sum `S`,
+/// energy `E_w`), the best fit `w ~ a z + b` leaves `E_w - |S|^2/M - |C|^2/E_z` in the
+/// window's units, `C = sum conj(z_i) w_i` (one FFT cross-correlation gives every window's
+/// `C`); dividing by `|a|^2 = |C|^2/E_z^2` gives it in the target's units.
+pub(crate) fn score_windows_similarity(
+    planner: &mut FftPlanner<f64>,
+    target: &[[f64; 2]],
+    path: &[[f64; 2]],
+    k: usize,
+    mirrors: &[bool],
+) -> (f64, usize, bool, bool) {
+    let m = target.len();
+    let centre = crate::preprocess::centroid(target);
     let samples = resample(path, k, true);
-    let points: Vec<[f64; 2]> = (0..m)
-        .map(|i| {
-            let j = (s + i) % k;
-            samples[if reversed { (k - j) % k } else { j }]
+    let path_centre = crate::preprocess::centroid(&samples);
+    let fft = planner.plan_fft_forward(k);
+    let ifft = planner.plan_fft_inverse(k);
+    let zero = Complex64::new(0.0, 0.0);
+    let energy_z: f64 = target
+        .iter()
+        .map(|p| (p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2))
+        .sum();
+    let transformed: Vec<(bool, Vec<Complex64>)> = mirrors
+        .iter()
+        .map(|&mirrored| {
+            let mut z = vec![zero; k];
+            for (z, p) in z.iter_mut().zip(target) {
+                let y = p[1] - centre[1];
+                *z = Complex64::new(p[0] - centre[0], if mirrored { -y } else { y });
+            }
+            fft.process(&mut z);
+            (mirrored, z)
         })
         .collect();
-    let od_raw = ordered_distance_raw_at(target, &points, 0, false)?;
-    let start_index = if reversed { (k - s) % k } else { s };
-    Ok(SubArcMatch {
-        start_fraction: start_index as f64 / k as f64,
-        length_fraction: (m - 1) as f64 / k as f64,
-        reversed,
-        loop_points: k,
-        start_index,
-        od: 2.0 * PI * od_raw,
-        od_raw,
-        cd: chamfer_distance(target, &points),
-        points,
-    })
+    let inv_k = 1.0 / k as f64;
+    let mut best = (f64::INFINITY, 0, false, false);
+    for reversed in [false, true] {
+        let seq: Vec<Complex64> = (0..k)
+            .map(|j| {
+                let p = samples[if reversed { (k - j) % k } else { j }];
+                Complex64::new(p[0] - path_centre[0], p[1] - path_centre[1])
+            })
+            .collect();
+        let mut sums = Vec::with_capacity(2 * k + 1);
+        let mut energies = Vec::with_capacity(2 * k + 1);
+        sums.push(zero);
+        energies.push(0.0);
+        for j in 0..2 * k {
+            sums.push(sums[j] + seq[j % k]);
+            energies.push(energies[j] + seq[j % k].norm_sqr());
+        }
+        let mut spectrum = seq;
+        fft.process(&mut spectrum);
+        for (mirrored, z) in &transformed {
+            let mut correlation: Vec<Complex64> =
+                spectrum.iter().zip(z).map(|(w, z)| w * z.conj()).collect();
+            ifft.process(&mut correlation);
+            for (s, c) in correlation.iter().enumerate() {
+                let c2 = (c * inv_k).norm_sqr();
+                if c2 <= 0.0 {
+                    continue;
+                }
+                let sum = sums[s + m] - sums[s];
+                let centred = energies[s + m] - energies[s] - sum.norm_sqr() / m as f64;
+                let left = (centred - c2 / energy_z).max(0.0);
+                let residual = left * energy_z * energy_z / c2 / m as f64;
+                if residual < best.0 {
+                    best = (residual, s, reversed, *mirrored);
+                }
+            }
+        }
+    }
+    best
 }
 
 #[cfg(test)]

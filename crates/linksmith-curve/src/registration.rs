@@ -10,14 +10,21 @@
 //! from one FFT, so the exact optimum over all shifts, directions, rotations and scales
 //! (and mirror images, when allowed) costs `O(N log N)`.
 //!
+//! [`register_sub_arc`] registers an open stroke onto the best part of a closed path: the
+//! same closed form per window, every window start of one length from one FFT, the length
+//! searched as in [`crate::best_sub_arc`].
+//!
 //! [`register_grid_search`] keeps the reference's method, a grid of rotations after
 //! normalising both curves, as a test oracle.
 
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::metrics::{OrderedDistancePlan, ordered_distance, ordered_distance_open};
-use crate::preprocess::{Similarity, centroid, rms_radius};
+use crate::metrics::{
+    OrderedDistancePlan, SubArcOptions, check_sub_arc_inputs, ordered_distance,
+    ordered_distance_open, score_windows_similarity, search_lengths,
+};
+use crate::preprocess::{Similarity, centroid, resample, rms_radius};
 
 /// What [`register`] may search over.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -211,6 +218,87 @@ pub fn register_with_plan(
     Ok(registration)
 }
 
+/// An open target registered onto the sub-arc of a closed path that it fits best.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SubArcRegistration {
+    /// Maps the target onto the sub-arc, ends matched (`target[i]` onto `points[i]`); its
+    /// residual is in the path's units.
+    pub registration: Registration,
+    /// Arc-length position (fraction of the loop from `path[0]`, in the path's direction) of
+    /// the sub-arc point matched with `target[0]`.
+    pub start_fraction: f64,
+    /// Length of the sub-arc as a fraction of the loop.
+    pub length_fraction: f64,
+    /// Whether the sub-arc runs against the path's direction.
+    pub reversed: bool,
+    /// Mean squared distance after the fit in the *target's* units
+    /// (`registration.residual / scale^2`): comparable between paths and sub-arcs of any size.
+    pub residual: f64,
+    /// The sub-arc's points, `points[i]` matched with `target[i]`.
+    pub points: Vec<[f64; 2]>,
+}
+
+/// The best registration of the open `target` (equidistant points) onto any sub-arc of the
+/// closed `path` whose length is one of `options`' fractions of the loop (refined around the
+/// best), over rotations, scales, translations, both directions and, with `allow_mirror`,
+/// the mirror image. Sub-arcs are ranked by the residual in the target's units, so a short
+/// arc is not preferred just because it is small.
+pub fn register_sub_arc(
+    target: &[[f64; 2]],
+    path: &[[f64; 2]],
+    options: &SubArcOptions,
+    allow_mirror: bool,
+) -> Result<SubArcRegistration> {
+    let m = target.len();
+    check_sub_arc_inputs(m, path.len(), options)?;
+    if rms_radius(target) <= 0.0 || rms_radius(path) <= 0.0 {
+        return Err(Error::InvalidArgument {
+            name: "curve size",
+            value: format!(
+                "{} (target), {} (path)",
+                rms_radius(target),
+                rms_radius(path)
+            ),
+            reason: "registration needs two curves of positive size",
+        });
+    }
+    let mirrors: &[bool] = if allow_mirror {
+        &[false, true]
+    } else {
+        &[false]
+    };
+    let mut planner = rustfft::FftPlanner::<f64>::new();
+    let (k, s, reversed) = search_lengths(m, options, |k| {
+        let (residual, s, reversed, _) =
+            score_windows_similarity(&mut planner, target, path, k, mirrors);
+        (residual, s, reversed)
+    });
+    let samples = resample(path, k, true);
+    let points: Vec<[f64; 2]> = (0..m)
+        .map(|i| {
+            let j = (s + i) % k;
+            samples[if reversed { (k - j) % k } else { j }]
+        })
+        .collect();
+    let registration = register(
+        target,
+        &points,
+        RegistrationOptions {
+            closed: false,
+            allow_mirror,
+        },
+    )?;
+    let start_index = if reversed { (k - s) % k } else { s };
+    Ok(SubArcRegistration {
+        residual: registration.residual / (registration.scale * registration.scale),
+        registration,
+        start_fraction: start_index as f64 / k as f64,
+        length_fraction: (m - 1) as f64 / k as f64,
+        reversed,
+        points,
+    })
+}
+
 /// Mean squared distance between the aligned target and the traced curve under the
 /// registration's correspondence.
 pub fn residual(registration: &Registration, target: &[[f64; 2]], traced: &[[f64; 2]]) -> f64 {
@@ -387,5 +475,74 @@ mod tests {
         assert!(register(&a, &a[..10], RegistrationOptions::default()).is_err());
         let dot = vec![[1.0, 1.0]; a.len()];
         assert!(register(&dot, &a, RegistrationOptions::default()).is_err());
+    }
+
+    #[test]
+    fn sub_arc_registration_recovers_a_moved_part_of_the_path() {
+        let path = resample(&shape(), 300, true);
+        let arc = crate::preprocess::partial(&path, 0.3, 0.45, true).unwrap();
+        let arc = resample(&arc, 120, false);
+        // The target is the arc moved by a known similarity (mirrored too): registering it
+        // must find the inverse, with a residual near zero.
+        let moved = Similarity {
+            translation: [3.0, -1.0],
+            scale: 2.5,
+            angle: 0.7,
+            mirrored: true,
+        };
+        let target = moved.apply_all(&arc);
+        let found = register_sub_arc(&target, &path, &SubArcOptions::default(), true).unwrap();
+        assert!(found.residual < 1e-4, "residual {}", found.residual);
+        assert!((found.length_fraction - 0.45).abs() < 0.01, "{found:?}");
+        assert!((found.start_fraction - 0.3).abs() < 0.01, "{found:?}");
+        let back = moved.inverse();
+        let r = found.registration;
+        assert!((r.scale - back.scale).abs() < 1e-2 * back.scale, "{r:?}");
+        assert!(r.mirrored);
+        for (p, q) in target.iter().zip(&arc) {
+            let p = r.transform().apply(*p);
+            assert!((p[0] - q[0]).hypot(p[1] - q[1]) < 0.02);
+        }
+        // Without mirroring the best fit is worse.
+        let plain = register_sub_arc(&target, &path, &SubArcOptions::default(), false).unwrap();
+        assert!(plain.residual > 100.0 * found.residual.max(1e-9));
+    }
+
+    #[test]
+    fn sub_arc_residual_matches_a_direct_fit_of_every_window() {
+        // Independent computation: for one loop resolution, register the target onto every
+        // window with the closed-form open registration and compare the best residual, in
+        // the target's units, with the FFT scorer's.
+        let path = resample(&shape(), 97, true);
+        let target: Vec<[f64; 2]> = (0..40)
+            .map(|i| {
+                let t = i as f64 / 39.0;
+                [t, 0.3 * (4.0 * t).sin()]
+            })
+            .collect();
+        let k = 150;
+        let samples = resample(&path, k, true);
+        // Every window of the forward loop, each tried both ways by `register`: a window of
+        // the reversed loop is a forward window traversed backwards.
+        let mut direct = f64::INFINITY;
+        for s in 0..k {
+            let window: Vec<[f64; 2]> = (0..target.len()).map(|i| samples[(s + i) % k]).collect();
+            let r = register(
+                &target,
+                &window,
+                RegistrationOptions {
+                    closed: false,
+                    allow_mirror: false,
+                },
+            )
+            .unwrap();
+            direct = direct.min(r.residual / (r.scale * r.scale));
+        }
+        let mut planner = rustfft::FftPlanner::<f64>::new();
+        let (fft, _, _, _) = score_windows_similarity(&mut planner, &target, &path, k, &[false]);
+        assert!(
+            (fft - direct).abs() < 1e-9 * direct.max(1e-12) + 1e-12,
+            "{fft} vs {direct}"
+        );
     }
 }

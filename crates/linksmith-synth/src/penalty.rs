@@ -14,7 +14,19 @@ use linksmith_kin::{Adjoint, Linkage, Trajectories};
 /// Penalty weights relative to the objective (Chamfer distance in units of the target's RMS
 /// radius, about 0.01-0.05 for a good fit): large enough that a violation costs more than
 /// any gain in fit.
-const TRANSMISSION_WEIGHT: f64 = 1.0;
+///
+/// The transmission term is a mean over the crank samples, so a dyad that dips inside the
+/// barrier over a short stretch of the turn (the optimiser draws sharp corners with
+/// near-toggle positions) costs little at a fixed weight of 1: on open letters half of the
+/// refined candidates ended below the limit and were refused. A weight of 100 from the start
+/// keeps them all feasible but drags good fits away from where they were heading (micp8 OD
+/// up 1.5-2.5x). So the weight rises during refinement ([`TRANSMISSION_SCHEDULE`]): the fit
+/// settles first, then the barrier hardens (at 100, a dip 3 degrees inside it over 1 % of
+/// the turn costs about 0.17).
+pub const TRANSMISSION_WEIGHT: f64 = 1.0;
+/// Transmission weights of the three rounds of stage 2 (stage 1 uses
+/// [`TRANSMISSION_WEIGHT`]).
+pub const TRANSMISSION_SCHEDULE: [f64; 3] = [1.0, 10.0, 100.0];
 const EXTENT_WEIGHT: f64 = 10.0;
 const GROUND_WEIGHT: f64 = 100.0;
 const LINK_WEIGHT: f64 = 100.0;
@@ -26,6 +38,8 @@ const SOFTMAX_TEMPERATURE: f64 = 0.003;
 pub struct Penalties {
     /// Dyads whose transmission cosine `|c|` exceeds this are pushed back.
     pub transmission_cos: Option<f64>,
+    /// Weight of the transmission term (see [`TRANSMISSION_WEIGHT`]).
+    pub transmission_weight: f64,
     /// Largest box diagonal over the motion.
     pub max_extent: Option<f64>,
     /// `[x0, y0, x1, y1]` that every ground joint must lie in.
@@ -47,6 +61,7 @@ impl Penalties {
         Self {
             transmission_cos: (min_transmission_deg > 0.0)
                 .then(|| (min_transmission_deg + 3.0).min(89.0).to_radians().cos()),
+            transmission_weight: TRANSMISSION_WEIGHT,
             max_extent: max_extent.map(|k| 0.97 * k),
             ground_box: ground_box.map(|[x0, y0, x1, y1]| {
                 let (mx, my) = (0.01 * (x1 - x0), 0.01 * (y1 - y0));
@@ -56,9 +71,20 @@ impl Penalties {
         }
     }
 
+    /// The same limits with the transmission term weighted `weight`.
+    pub fn with_transmission_weight(self, weight: f64) -> Self {
+        Self {
+            transmission_weight: weight,
+            ..self
+        }
+    }
+
     /// True when no term is active.
     pub fn is_empty(&self) -> bool {
-        *self == Self::default()
+        self.transmission_cos.is_none()
+            && self.max_extent.is_none()
+            && self.ground_box.is_none()
+            && self.min_link.is_none()
     }
 
     /// The penalty of `positions` with their simulated `paths`. With `gradients`, adds
@@ -79,7 +105,7 @@ impl Penalties {
         let steps = paths.steps();
         if let Some(kappa) = self.transmission_cos {
             let norm = (1.0 - kappa * kappa).max(1e-12).powi(2);
-            let weight = TRANSMISSION_WEIGHT / steps.max(1) as f64;
+            let weight = self.transmission_weight / steps.max(1) as f64;
             for [k, i, j] in linkage.dyads() {
                 let (pk, pi, pj) = (positions[k], positions[i], positions[j]);
                 let a2 = (pk[0] - pi[0]).powi(2) + (pk[1] - pi[1]).powi(2);

@@ -647,13 +647,21 @@ pub fn synthesize(
         if iterations == 0 {
             continue;
         }
+        let weight = crate::penalty::TRANSMISSION_SCHEDULE[round];
+        let penalties = limits.penalties.with_transmission_weight(weight);
+        if round > 0 && penalties.transmission_cos.is_some() {
+            // A harder barrier is another objective: re-evaluate before going on.
+            for seed in &mut seeds {
+                seed.state.reset_objective();
+            }
+        }
         seeds = refine_all(
             seeds,
             target,
             options.stage2_steps,
             iterations,
             options,
-            &limits.penalties,
+            &penalties,
             "stage 2",
             progress,
             cancel,
@@ -777,7 +785,8 @@ fn working_mechanism(
 }
 
 /// Registers every retrieved candidate onto the target at full resolution and keeps the
-/// best `count` (sub-point offset refined), best first. With a largest extent, candidates
+/// best `count`, best first: a closed target onto the whole loop (sub-point offset
+/// refined), an open stroke onto the sub-arc it fits best (residual in the stroke's units). With a largest extent, candidates
 /// whose registered mechanism sprawls beyond it rank lower: their residual is multiplied by
 /// `(1 + excess)^2`, `excess` the relative overshoot of the extent limit.
 fn rerank(
@@ -788,9 +797,41 @@ fn rerank(
     count: usize,
     limits: &Limits,
 ) -> Vec<Ranked> {
+    // An open stroke is registered onto the part of each candidate's loop that it fits best
+    // (the learned retriever finds candidates by such partial matches); a closed target onto
+    // the whole loop.
+    let stroke = (!target.closed).then(|| resample(&target.points, OPEN_RERANK_POINTS, false));
+    let sub_arc_options = linksmith_curve::SubArcOptions {
+        length_fractions: (1..=10).map(|k| k as f64 * 0.1).collect(),
+        refinements: 1,
+    };
     let mut ranked: Vec<Ranked> = retrieved
         .par_iter()
         .filter_map(|candidate| {
+            if let Some(stroke) = &stroke {
+                let stored = atlas.curve(candidate.atlas_index).len();
+                let curve = atlas_curve(atlas, candidate.atlas_index, stored);
+                let found = linksmith_curve::register_sub_arc(
+                    stroke,
+                    &curve,
+                    &sub_arc_options,
+                    options.allow_mirror,
+                )
+                .ok()?;
+                let to_traced = target
+                    .registration_to_working
+                    .then(&found.registration.transform());
+                let registration = linksmith_curve::Registration {
+                    translation: to_traced.translation,
+                    scale: to_traced.scale,
+                    angle: to_traced.angle,
+                    mirrored: to_traced.mirrored,
+                    shift: 0,
+                    reversed: found.reversed,
+                    residual: found.residual,
+                };
+                return Some((found.residual, candidate.atlas_index, registration));
+            }
             let curve = atlas_curve(
                 atlas,
                 candidate.atlas_index,
@@ -830,6 +871,9 @@ fn rerank(
     ranked.truncate(count);
     // Whole-point shifts leave up to half a point spacing of sliding between the two
     // samplings, which biases the fitted rotation and scale; refine the sub-point offset.
+    if !target.closed {
+        return ranked;
+    }
     let mut ranked: Vec<Ranked> = ranked
         .into_par_iter()
         .map(|(key, index, registration)| {
@@ -846,6 +890,10 @@ fn rerank(
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     ranked
 }
+
+/// Points of an open stroke when it is registered onto sub-arcs of candidates' loops
+/// (fewer than the objective's: this only ranks and places candidates).
+const OPEN_RERANK_POINTS: usize = 100;
 
 /// Box diagonal of every joint over a full turn at 72 angles (atlas mechanisms turn fully);
 /// `None` if it does not assemble there.

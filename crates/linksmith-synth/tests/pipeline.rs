@@ -188,6 +188,34 @@ fn an_open_stroke_is_matched_with_a_crank_range() {
     assert_no_locking(&result);
 }
 
+/// Regression: open strokes were ranked by registering their there-and-back loop onto each
+/// candidate's whole loop, so a mechanism that traces the stroke over part of its turn
+/// (what most atlas mechanisms can offer an open target) ranked far down. Registered onto
+/// the sub-arc it fits, the mechanism the stroke was cut from is found again, exactly.
+#[test]
+fn an_open_stroke_cut_from_an_atlas_path_finds_that_mechanism() {
+    let index = 40;
+    let points = traced(index, 0.5, 2.6, 150, moved());
+    let target = Target::new("stroke", points, Some(false), 7).unwrap();
+    // Every atlas entry goes to the re-ranking.
+    let options = SynthesisOptions {
+        retrieve: atlas().len(),
+        ..small_options()
+    };
+    let result = synthesize_with(&target, &options).unwrap();
+    assert_eq!(result.candidates[0].atlas_index, index);
+    // Mean squared distance in the stroke's unit-RMS frame: only the length grid's
+    // resolution is left (about 0.1 % of the stroke's size).
+    assert!(
+        result.candidates[0].residual < 1e-4,
+        "{}",
+        result.candidates[0].residual
+    );
+    let best = &result.solutions[0];
+    assert_eq!(best.atlas_index, index);
+    assert!(best.od_normalized < 1e-4, "OD {}", best.od_normalized);
+}
+
 #[test]
 fn refinement_decreases_the_objective() {
     let target = Target::new(
