@@ -8,17 +8,18 @@ use clap::{Parser, Subcommand};
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+#[macro_use]
+mod util;
 mod bench;
 mod cmd;
 mod learned;
-mod util;
 
 /// Design planar one-degree-of-freedom linkages that trace a target path.
 #[derive(Parser)]
 #[command(name = "linksmith", version, about, propagate_version = true)]
 struct Cli {
     /// Worker threads (default: all cores).
-    #[arg(long, global = true)]
+    #[arg(long, global = true, value_parser = util::parse_threads)]
     threads: Option<usize>,
     #[command(subcommand)]
     command: Command,
@@ -77,6 +78,9 @@ fn main() {
         Command::Bench(args) => bench::run(args),
     };
     if let Err(error) = result {
+        if error.chain().any(|cause| cause.is::<util::ClosedPipe>()) {
+            return;
+        }
         util::report_error(&error);
         std::process::exit(1);
     }

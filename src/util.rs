@@ -1,4 +1,5 @@
-//! Small helpers shared by the subcommands: error printing and atomic file writes.
+//! Small helpers shared by the subcommands: error printing, standard output that survives a
+//! closed pipe, atomic file writes, bounded numeric arguments.
 
 use std::io::Write;
 use std::path::Path;
@@ -48,14 +49,82 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The reader of standard output went away (`linksmith layers M | head`): not a failure, so
+/// `main` exits 0 without a message; any other write error is reported.
+#[derive(Debug)]
+pub struct ClosedPipe;
+
+impl std::fmt::Display for ClosedPipe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output was closed")
+    }
+}
+
+impl std::error::Error for ClosedPipe {}
+
+/// Writes to standard output. A closed pipe becomes [`ClosedPipe`]; another failure (a full
+/// disk behind `> /dev/full`) an error naming standard output. Use through [`outln!`] and
+/// [`out!`], never `println!` (which panics on both).
+pub fn write_stdout(args: std::fmt::Arguments<'_>) -> anyhow::Result<()> {
+    let stdout = std::io::stdout();
+    let mut lock = stdout.lock();
+    match lock.write_fmt(args).and_then(|()| lock.flush()) {
+        Ok(()) => Ok(()),
+        Err(error) if error.kind() == std::io::ErrorKind::BrokenPipe => Err(ClosedPipe.into()),
+        Err(error) => Err(anyhow::Error::new(error).context("cannot write to standard output")),
+    }
+}
+
+/// `println!` that returns `anyhow::Result<()>` instead of panicking (see [`write_stdout`]).
+#[macro_export]
+macro_rules! outln {
+    () => {
+        $crate::util::write_stdout(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::util::write_stdout(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `print!` that returns `anyhow::Result<()>` instead of panicking (see [`write_stdout`]).
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::util::write_stdout(format_args!($($arg)*))
+    };
+}
+
 /// Prints one JSON value on its own line to stdout.
 pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     let text = serde_json::to_string(value)?;
-    let stdout = std::io::stdout();
-    let mut lock = stdout.lock();
-    match writeln!(lock, "{text}") {
-        Err(error) if error.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        other => other.map_err(Into::into),
+    outln!("{text}")
+}
+
+/// Most crank angles `simulate`, `layers` and `build` accept: a 20-joint mechanism's paths
+/// at this many angles take about 320 MB.
+pub const MAX_STEPS: usize = 1_000_000;
+
+/// Parses a crank-angle count in `1..=MAX_STEPS`.
+pub fn parse_steps(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(steps) if (1..=MAX_STEPS).contains(&steps) => Ok(steps),
+        _ => Err(format!(
+            "must be a whole number in 1..={MAX_STEPS}, got {text:?}"
+        )),
+    }
+}
+
+/// Most worker threads `--threads` accepts (beyond the cores, threads only add overhead; tens
+/// of thousands take minutes to start).
+pub const MAX_THREADS: usize = 1024;
+
+/// Parses a worker thread count in `1..=MAX_THREADS`.
+pub fn parse_threads(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(threads) if (1..=MAX_THREADS).contains(&threads) => Ok(threads),
+        _ => Err(format!(
+            "must be a whole number in 1..={MAX_THREADS}, got {text:?}"
+        )),
     }
 }
 

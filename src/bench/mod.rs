@@ -74,14 +74,14 @@ impl Reporter {
                 .iter()
                 .map(|(key, value)| format!("{key}={value}"))
                 .collect();
-            println!(
+            outln!(
                 "{:<10} {:<34} {:>14.4e} {:<12} {}",
                 record.bench,
                 record.metric,
                 record.value,
                 record.unit,
                 parameters.join(" ")
-            );
+            )?;
             Ok(())
         }
     }

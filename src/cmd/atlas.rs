@@ -180,7 +180,7 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
     if args.json {
         return print_json(&json!({"dir": dir, "summary": summary}));
     }
-    println!(
+    outln!(
         "atlas {}: {} mechanisms ({} resumed) in {:.1} s, {:.0} mechanisms/s, {} shards, {}",
         dir.display(),
         summary.count,
@@ -189,8 +189,8 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
         summary.mechanisms_per_s,
         summary.shards,
         human_bytes(summary.bytes)
-    );
-    print!("{}", statistics_table(&summary.statistics));
+    )?;
+    out!("{}", statistics_table(&summary.statistics))?;
     Ok(())
 }
 
@@ -278,8 +278,8 @@ fn run_info(args: InfoArgs) -> anyhow::Result<()> {
             "splits": {"train": splits[0], "validation": splits[1], "test": splits[2]},
         }));
     }
-    println!("atlas {}", dir.display());
-    println!(
+    outln!("atlas {}", dir.display())?;
+    outln!(
         "format version {}, {} mechanisms in {} shards, {} on disk{}",
         manifest.format_version,
         manifest.count,
@@ -290,9 +290,9 @@ fn run_info(args: InfoArgs) -> anyhow::Result<()> {
         } else {
             ", checksums verified"
         }
-    );
+    )?;
     match &manifest.source {
-        linksmith_atlas::manifest::Source::Generated { options, .. } => println!(
+        linksmith_atlas::manifest::Source::Generated { options, .. } => outln!(
             "generated: seed {}, joints {}..{}, {} position sets per topology, ground probability {}, margin {}, min size {}, circle tolerance {}, dedup {} (resolution {})",
             options.seed,
             options.joints.start(),
@@ -304,18 +304,20 @@ fn run_info(args: InfoArgs) -> anyhow::Result<()> {
             options.circle_tolerance,
             options.deduplicate,
             options.duplicate_resolution
-        ),
+        )?,
         linksmith_atlas::manifest::Source::Imported {
             from,
             source_rows,
             skipped,
-        } => println!("imported from {from}: {source_rows} rows, skipped {skipped:?}"),
+        } => outln!("imported from {from}: {source_rows} rows, skipped {skipped:?}")?,
     }
-    println!(
+    outln!(
         "split: {} train, {} validation, {} test",
-        splits[0], splits[1], splits[2]
-    );
-    print!("{}", statistics_table(&manifest.statistics));
+        splits[0],
+        splits[1],
+        splits[2]
+    )?;
+    out!("{}", statistics_table(&manifest.statistics))?;
     Ok(())
 }
 
@@ -346,18 +348,18 @@ fn run_sample(args: SampleArgs) -> anyhow::Result<()> {
             print_json(&m.to_json_value())?;
         }
     } else {
-        println!("index  joints  ground  split       path scale");
+        outln!("index  joints  ground  split       path scale")?;
         for (&i, m) in indices.iter().zip(&mechanisms) {
-            println!(
+            outln!(
                 "{i:>5}  {:>6}  {:>6}  {:<10}  {:.4}",
                 m.joint_count(),
                 m.ground().iter().filter(|g| **g).count(),
                 format!("{:?}", atlas.split(i)).to_lowercase(),
                 atlas.curve_frame(i).scale
-            );
+            )?;
         }
         if let Some(path) = &args.svg {
-            println!("wrote {}", path.display());
+            outln!("wrote {}", path.display())?;
         }
     }
     Ok(())
@@ -486,15 +488,15 @@ fn run_import(args: ImportArgs) -> anyhow::Result<()> {
     if args.json {
         return print_json(&json!({"dir": args.out, "summary": summary}));
     }
-    println!(
+    outln!(
         "imported {} of {} rows into {}",
         summary.imported,
         summary.source_rows,
         args.out.display()
-    );
+    )?;
     for (reason, count) in &summary.skipped {
-        println!("skipped {count}: {reason}");
+        outln!("skipped {count}: {reason}")?;
     }
-    print!("{}", statistics_table(&summary.statistics));
+    out!("{}", statistics_table(&summary.statistics))?;
     Ok(())
 }

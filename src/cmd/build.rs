@@ -126,7 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     for file in &files {
-        println!("{}", args.out.join(&file.name).display());
+        outln!("{}", args.out.join(&file.name).display())?;
     }
     anyhow::ensure!(
         violations.is_empty(),

@@ -143,9 +143,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             },
         });
     }
-    println!("A: {} ({} points read)", args.a.display(), a.points.len());
-    println!("B: {} ({} points read)", args.b.display(), b.points.len());
-    println!(
+    outln!("A: {} ({} points read)", args.a.display(), a.points.len())?;
+    outln!("B: {} ({} points read)", args.b.display(), b.points.len())?;
+    outln!(
         "compared as {} curves ({why}), {} points each{}{}",
         if closed { "closed" } else { "open" },
         pa.len(),
@@ -155,13 +155,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ", resampled equidistant along arc length"
         },
         if args.normalize { ", normalised" } else { "" }
-    );
-    println!("Chamfer distance  CD = {cd:.6e}");
-    println!(
+    )?;
+    outln!("Chamfer distance  CD = {cd:.6e}")?;
+    outln!(
         "ordered distance  OD = {:.6e} (2*pi * mean squared distance {:.6e})",
-        od.value, od.raw
-    );
-    println!(
+        od.value,
+        od.raw
+    )?;
+    outln!(
         "  best correspondence: A[i] <-> B'[(i + {}) mod N], B' = B{}",
         od.shift,
         if od.reversed {
@@ -169,8 +170,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             ""
         }
-    );
-    println!(
+    )?;
+    outln!(
         "registration of A onto B: p' = s R(angle) p + t with s = {:.6}, angle = {:.6} rad ({:.3} deg), t = ({:.6}, {:.6}); shift {}, {}; residual OD {:.6e}",
         registration.scale,
         registration.angle,
@@ -184,6 +185,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "same direction"
         },
         2.0 * std::f64::consts::PI * registration.residual
-    );
+    )?;
     Ok(())
 }

@@ -137,25 +137,29 @@ fn run_info(args: InfoArgs) -> anyhow::Result<()> {
     if args.json {
         return print_json(&info);
     }
-    println!("file          {}", info.file);
-    println!("points        {}", info.points);
-    println!(
+    outln!("file          {}", info.file)?;
+    outln!("points        {}", info.points)?;
+    outln!(
         "closed        {} ({})",
         if info.closed { "yes" } else { "no" },
         info.closed_reason
-    );
-    println!("arc length    {:.6}", info.arc_length);
-    println!(
+    )?;
+    outln!("arc length    {:.6}", info.arc_length)?;
+    outln!(
         "bounding box  [{:.6}, {:.6}] x [{:.6}, {:.6}]",
-        min[0], max[0], min[1], max[1]
-    );
-    println!(
+        min[0],
+        max[0],
+        min[1],
+        max[1]
+    )?;
+    outln!(
         "centroid      ({:.6}, {:.6})",
-        info.centroid[0], info.centroid[1]
-    );
-    println!("RMS radius    {:.6}", info.rms_radius);
+        info.centroid[0],
+        info.centroid[1]
+    )?;
+    outln!("RMS radius    {:.6}", info.rms_radius)?;
     if let Some(svg_path) = &args.svg {
-        println!("wrote         {}", svg_path.display());
+        outln!("wrote         {}", svg_path.display())?;
     }
     Ok(())
 }

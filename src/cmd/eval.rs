@@ -111,10 +111,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for &limit in &limits {
         options.max_joints = limit;
         if sweeping && !args.json {
-            println!(
+            outln!(
                 "max joints {}",
                 limit.map_or_else(|| "any".into(), |n| n.to_string())
-            );
+            )?;
         }
         sweeps.push(run_suite(
             &args,
@@ -212,10 +212,15 @@ fn run_suite(
     let (mut rows, mut grid) = (Vec::new(), Vec::new());
     let mut failed = 0;
     if !args.json {
-        println!(
+        outln!(
             "{:<16} {:>6} {:>12} {:>12} {:>8} {:>8}",
-            "curve", "joints", "CD", "OD", "seconds", "closed"
-        );
+            "curve",
+            "joints",
+            "CD",
+            "OD",
+            "seconds",
+            "closed"
+        )?;
     }
     for curve in curves {
         let started = Instant::now();
@@ -306,7 +311,7 @@ fn run_suite(
                 }),
             })?;
         } else {
-            println!(
+            outln!(
                 "{:<16} {:>6} {:>12.6} {:>12.6} {:>8.2} {:>8}",
                 curve.name,
                 best.joints(),
@@ -314,7 +319,7 @@ fn run_suite(
                 od,
                 elapsed,
                 target.closed
-            );
+            )?;
         }
     }
     let (mean_cd, sd_cd) = mean_sd(&cds);
@@ -334,7 +339,7 @@ fn run_suite(
             failed,
         })?;
     } else {
-        println!(
+        outln!(
             "mean CD {mean_cd:.6} ± {sd_cd:.6}, mean OD {mean_od:.6} ± {sd_od:.6} over {} curves ({} {}){}; median {median_seconds:.2} s per curve; {failed} failed",
             cds.len(),
             suite_name,
@@ -346,7 +351,7 @@ fn run_suite(
             max_joints
                 .map(|n| format!(", at most {n} joints"))
                 .unwrap_or_default()
-        );
+        )?;
     }
     Ok(Sweep {
         max_joints,

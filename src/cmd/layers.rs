@@ -11,7 +11,7 @@ use linksmith_mech::Mechanism;
 #[derive(clap::Args, Debug, Clone)]
 pub struct LayerArgs {
     /// Crank angles analysed over the crank-angle range.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = crate::util::parse_steps)]
     pub steps: usize,
     /// Pin clearance in the mechanism's units (default: 0.001 x the median link length).
     #[arg(long)]
@@ -113,13 +113,14 @@ pub fn layering_json(
 }
 
 /// Says which rigid groups had to be cut as bars (their plate blocked every stacking).
-pub fn print_split_plates(mechanism: &Mechanism, layering: &Layering) {
+pub fn print_split_plates(mechanism: &Mechanism, layering: &Layering) -> anyhow::Result<()> {
     for part in &layering.split_plates {
-        println!(
+        outln!(
             "{} is cut as bars: as one plate, its outline blocks every stacking",
             part.describe(mechanism.edges())
-        );
+        )?;
     }
+    Ok(())
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -128,10 +129,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return crate::util::print_json(&layering_json(&mechanism, &layering, &violations));
     }
     let table = linksmith_make::fabrication::layer_table(&mechanism, &layering);
-    print!("{}", table.to_text());
-    println!();
-    print_split_plates(&mechanism, &layering);
-    println!(
+    out!("{}", table.to_text())?;
+    outln!()?;
+    print_split_plates(&mechanism, &layering)?;
+    outln!(
         "{} layers ({}; lower bound {}), solved in {:.3} s with {}",
         layering.layers,
         if layering.optimal {
@@ -144,13 +145,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         layering.lower_bound,
         layering.seconds,
         linksmith_make::BACKEND
-    );
+    )?;
     if violations.is_empty() {
-        println!("replay check: valid");
+        outln!("replay check: valid")?;
     } else {
-        println!("replay check: {} violations", violations.len());
+        outln!("replay check: {} violations", violations.len())?;
         for v in &violations {
-            println!("  {v}");
+            outln!("  {v}")?;
         }
     }
     Ok(())

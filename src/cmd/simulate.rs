@@ -15,7 +15,7 @@ pub struct Args {
     /// Mechanism JSON file.
     mechanism: PathBuf,
     /// Number of crank angles.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = crate::util::parse_steps)]
     steps: usize,
     /// Crank angles START:END in radians, both included, e.g. `0:2pi` or `-pi/2:pi`
     /// (default: the mechanism's `crank_angle_range`, else a full turn 0:2pi).
@@ -107,7 +107,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             [start, end],
             args.steps,
             assembled,
-        );
+        )?;
     }
     if let Some(path) = &args.csv {
         eprintln!("wrote {}", path.display());
@@ -125,31 +125,33 @@ fn print_summary(
     [start, end]: [f64; 2],
     steps: usize,
     assembled: usize,
-) {
+) -> anyhow::Result<()> {
     let n = mechanism.joint_count();
     let ground = mechanism.ground().iter().filter(|g| **g).count();
     if let Some(name) = mechanism.name() {
-        println!("mechanism   {name}");
+        outln!("mechanism   {name}")?;
     }
-    println!(
+    outln!(
         "joints      {n} ({ground} ground, {} free), {} links",
         n - ground,
         mechanism.edges().len()
-    );
+    )?;
     let crank = mechanism.crank();
-    println!(
+    outln!(
         "crank       joint {} about ground joint {}, radius {:.6}",
         crank.tip,
         crank.pivot,
         mechanism.crank_radius()
-    );
-    println!("angles      {steps} from {start:.6} to {end:.6} rad");
+    )?;
+    outln!("angles      {steps} from {start:.6} to {end:.6} rad")?;
     match assembly {
-        Assembly::Full => println!("motion      assembles at every angle (no locking)"),
-        Assembly::Locked(lock) => println!(
+        Assembly::Full => outln!("motion      assembles at every angle (no locking)")?,
+        Assembly::Locked(lock) => outln!(
             "motion      LOCKS at angle {:.6} rad (step {} of {steps}): joint {} cannot be placed",
-            lock.angle, lock.index, lock.joint
-        ),
+            lock.angle,
+            lock.index,
+            lock.joint
+        )?,
     }
     let target = mechanism.target();
     if assembled > 0 {
@@ -162,11 +164,15 @@ fn print_summary(
                 })
         };
         let (bx, by) = (bound(x), bound(y));
-        println!(
+        outln!(
             "target      joint {target}: path x [{:.6}, {:.6}], y [{:.6}, {:.6}]",
-            bx.0, bx.1, by.0, by.1
-        );
+            bx.0,
+            bx.1,
+            by.0,
+            by.1
+        )?;
     }
+    Ok(())
 }
 
 /// Parses `START:END`, each an angle expression.

@@ -398,7 +398,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .to_string(),
         })?;
     } else {
-        print_table(&target, &result, layers.as_deref());
+        print_table(&target, &result, layers.as_deref())?;
     }
     eprintln!("wrote {}", out_dir.display());
     Ok(())
@@ -732,15 +732,19 @@ fn solution_svg(solution: &Solution, target: &Target) -> String {
     linksmith_viz::mechanism_svg(mechanism, &paths, &options)
 }
 
-fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[LayerInfo]>) {
-    println!(
+fn print_table(
+    target: &Target,
+    result: &SynthesisResult,
+    layers: Option<&[LayerInfo]>,
+) -> anyhow::Result<()> {
+    outln!(
         "target {} ({}, {} points), scale (RMS radius) {:.6}",
         target.name,
         if target.closed { "closed" } else { "open" },
         target.raw.len(),
         target.scale
-    );
-    println!(
+    )?;
+    outln!(
         "{:>3}  {:>6}  {:>11}  {:>11}  {:>9}  {:>9}  {:>7}  {:>6}  {:>21}  {:>8}{}",
         "#",
         "joints",
@@ -753,7 +757,7 @@ fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[Layer
         "crank range (rad)",
         "atlas",
         if layers.is_some() { "  layers" } else { "" }
-    );
+    )?;
     for (rank, s) in result.solutions.iter().enumerate() {
         let [a, b] = s.mechanism.crank_angle_range();
         let layer_column = layers.map_or_else(String::new, |l| {
@@ -764,7 +768,7 @@ fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[Layer
                 if info.verified { "" } else { " (unverified)" }
             )
         });
-        println!(
+        outln!(
             "{:>3}  {:>6}  {:>11.5e}  {:>11.5e}  {:>9.5}  {:>9.5}  {:>7.1}  {:>6.2}  {:>10.4} {:>10.4}  {:>8}{}",
             rank + 1,
             s.joints(),
@@ -778,23 +782,23 @@ fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[Layer
             b,
             s.atlas_index,
             layer_column
-        );
+        )?;
     }
     if !result.front.is_empty() {
-        println!("front (best solution at each joint count):");
+        outln!("front (best solution at each joint count):")?;
         for s in &result.front {
-            println!(
+            outln!(
                 "  best {:<18} CD/scale {:>9.5}  OD/scale² {:>9.5}  trans {:>5.1}°  extent {:>5.2}",
                 format!("{} ({} joints)", class_name(s.joints()), s.joints()),
                 s.cd_normalized,
                 s.od_normalized,
                 s.min_transmission_deg,
                 s.extent_ratio
-            );
+            )?;
         }
     }
     let t = result.timings;
-    println!(
+    outln!(
         "time {:.2} s (retrieval {:.2} s, stage 1 {:.2} s, stage 2 {:.2} s); candidates: {} retrieved, {} refined, {} in stage 2, {} verified",
         t.total_s,
         t.retrieval_s,
@@ -804,5 +808,6 @@ fn print_table(target: &Target, result: &SynthesisResult, layers: Option<&[Layer
         result.counts.stage1,
         result.counts.stage2,
         result.counts.verified
-    );
+    )?;
+    Ok(())
 }

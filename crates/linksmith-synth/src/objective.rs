@@ -679,7 +679,8 @@ mod tests {
             problem.with_penalties(
                 crate::penalty::Penalties {
                     transmission_cos: Some(0.3),
-                    transmission_weight: 1.0,
+                    hard_transmission_cos: Some(0.5),
+                    hard_transmission_weight: 50.0,
                     max_extent: Some(0.3),
                     ground_box: Some([-0.1, -0.1, 0.1, 0.1]),
                     min_link: Some(0.8),

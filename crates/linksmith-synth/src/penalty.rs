@@ -15,18 +15,19 @@ use linksmith_kin::{Adjoint, Linkage, Trajectories};
 /// radius, about 0.01-0.05 for a good fit): large enough that a violation costs more than
 /// any gain in fit.
 ///
-/// The transmission term is a mean over the crank samples, so a dyad that dips inside the
-/// barrier over a short stretch of the turn (the optimiser draws sharp corners with
-/// near-toggle positions) costs little at a fixed weight of 1: on open letters half of the
-/// refined candidates ended below the limit and were refused. A weight of 100 from the start
-/// keeps them all feasible but drags good fits away from where they were heading (micp8 OD
-/// up 1.5-2.5x). So the weight rises during refinement ([`TRANSMISSION_SCHEDULE`]): the fit
-/// settles first, then the barrier hardens (at 100, a dip 3 degrees inside it over 1 % of
-/// the turn costs about 0.17).
+/// The transmission terms are means over the crank samples, so a dyad that dips below the
+/// limit over a short stretch of the turn (the optimiser draws sharp corners with
+/// near-toggle positions) costs little at a weight of 1: on open letters half of the refined
+/// candidates ended below the limit and were refused. A weight of 100 on the whole barrier
+/// keeps them feasible but pushes every dyad out of the 3-degree zone and drags good fits
+/// away (micp8 OD up 1.5-2x). So there are two barriers: a soft one from 3 degrees above the
+/// limit at [`TRANSMISSION_WEIGHT`], and a hard one from half a degree above it whose weight
+/// rises during stage 2 ([`HARD_TRANSMISSION_SCHEDULE`]; off in stage 1): the fit settles
+/// first, then crossing the limit becomes expensive (at 1000, a dip 1 degree below a 15
+/// degree limit over 1 % of the turn costs about 0.5) while the zone above it stays cheap.
 pub const TRANSMISSION_WEIGHT: f64 = 1.0;
-/// Transmission weights of the three rounds of stage 2 (stage 1 uses
-/// [`TRANSMISSION_WEIGHT`]).
-pub const TRANSMISSION_SCHEDULE: [f64; 3] = [1.0, 10.0, 100.0];
+/// Weights of the hard transmission barrier in the three rounds of stage 2.
+pub const HARD_TRANSMISSION_SCHEDULE: [f64; 3] = [10.0, 100.0, 1000.0];
 const EXTENT_WEIGHT: f64 = 10.0;
 const GROUND_WEIGHT: f64 = 100.0;
 const LINK_WEIGHT: f64 = 100.0;
@@ -36,10 +37,14 @@ const SOFTMAX_TEMPERATURE: f64 = 0.003;
 /// The penalties of one problem (working frame). All off by default.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Penalties {
-    /// Dyads whose transmission cosine `|c|` exceeds this are pushed back.
+    /// Dyads whose transmission cosine `|c|` exceeds this are pushed back gently (weight
+    /// [`TRANSMISSION_WEIGHT`]).
     pub transmission_cos: Option<f64>,
-    /// Weight of the transmission term (see [`TRANSMISSION_WEIGHT`]).
-    pub transmission_weight: f64,
+    /// Dyads whose transmission cosine exceeds this, closer to the limit, are pushed back
+    /// with `hard_transmission_weight` (see [`HARD_TRANSMISSION_SCHEDULE`]).
+    pub hard_transmission_cos: Option<f64>,
+    /// Weight of the hard barrier; 0 turns it off.
+    pub hard_transmission_weight: f64,
     /// Largest box diagonal over the motion.
     pub max_extent: Option<f64>,
     /// `[x0, y0, x1, y1]` that every ground joint must lie in.
@@ -49,8 +54,9 @@ pub struct Penalties {
 }
 
 impl Penalties {
-    /// The penalties for hard limits (working frame): the barrier starts 3 degrees before
-    /// the smallest transmission angle, the extent limit at 97 % of the allowed extent, the
+    /// The penalties for hard limits (working frame): the soft transmission barrier starts 3
+    /// degrees above the smallest transmission angle, the hard one half a degree above it (off
+    /// until [`Penalties::with_hard_transmission_weight`]), the extent limit at 97 % of the allowed extent, the
     /// link limit 2 % above the shortest allowed link, the ground box 1 % of its size inside.
     pub fn for_constraints(
         min_transmission_deg: f64,
@@ -61,7 +67,9 @@ impl Penalties {
         Self {
             transmission_cos: (min_transmission_deg > 0.0)
                 .then(|| (min_transmission_deg + 3.0).min(89.0).to_radians().cos()),
-            transmission_weight: TRANSMISSION_WEIGHT,
+            hard_transmission_cos: (min_transmission_deg > 0.0)
+                .then(|| (min_transmission_deg + 0.5).min(89.0).to_radians().cos()),
+            hard_transmission_weight: 0.0,
             max_extent: max_extent.map(|k| 0.97 * k),
             ground_box: ground_box.map(|[x0, y0, x1, y1]| {
                 let (mx, my) = (0.01 * (x1 - x0), 0.01 * (y1 - y0));
@@ -71,10 +79,10 @@ impl Penalties {
         }
     }
 
-    /// The same limits with the transmission term weighted `weight`.
-    pub fn with_transmission_weight(self, weight: f64) -> Self {
+    /// The same limits with the hard transmission barrier weighted `weight`.
+    pub fn with_hard_transmission_weight(self, weight: f64) -> Self {
         Self {
-            transmission_weight: weight,
+            hard_transmission_weight: weight,
             ..self
         }
     }
@@ -103,9 +111,19 @@ impl Penalties {
         }
         let mut total = 0.0;
         let steps = paths.steps();
-        if let Some(kappa) = self.transmission_cos {
+        // (cosine where the barrier starts, weight per sample, normalisation)
+        let barriers: Vec<(f64, f64, f64)> = [
+            (self.transmission_cos, TRANSMISSION_WEIGHT),
+            (self.hard_transmission_cos, self.hard_transmission_weight),
+        ]
+        .into_iter()
+        .filter_map(|(kappa, weight)| {
+            let kappa = kappa.filter(|_| weight > 0.0)?;
             let norm = (1.0 - kappa * kappa).max(1e-12).powi(2);
-            let weight = self.transmission_weight / steps.max(1) as f64;
+            Some((kappa, weight / steps.max(1) as f64, norm))
+        })
+        .collect();
+        if !barriers.is_empty() {
             for [k, i, j] in linkage.dyads() {
                 let (pk, pi, pj) = (positions[k], positions[i], positions[j]);
                 let a2 = (pk[0] - pi[0]).powi(2) + (pk[1] - pi[1]).powi(2);
@@ -119,13 +137,18 @@ impl Penalties {
                 for t in 0..steps {
                     let (dx, dy) = (xj[t] - xi[t], yj[t] - yi[t]);
                     let c = (a2 + b2 - dx * dx - dy * dy) * half_inv_ab;
-                    let excess = c * c - kappa * kappa;
-                    if excess <= 0.0 {
+                    let mut c_bar = 0.0;
+                    for &(kappa, weight, norm) in &barriers {
+                        let excess = c * c - kappa * kappa;
+                        if excess > 0.0 {
+                            total += weight * excess * excess / norm;
+                            c_bar += weight * 4.0 * excess * c / norm;
+                        }
+                    }
+                    if c_bar == 0.0 {
                         continue;
                     }
-                    total += weight * excess * excess / norm;
                     if gradients.is_some() {
-                        let c_bar = weight * 4.0 * excess * c / norm;
                         a2_bar += c_bar * (0.5 / ab - c / (2.0 * a2));
                         b2_bar += c_bar * (0.5 / ab - c / (2.0 * b2));
                         // dc/dX_j = -D / ab, dc/dX_i = D / ab.

@@ -647,9 +647,9 @@ pub fn synthesize(
         if iterations == 0 {
             continue;
         }
-        let weight = crate::penalty::TRANSMISSION_SCHEDULE[round];
-        let penalties = limits.penalties.with_transmission_weight(weight);
-        if round > 0 && penalties.transmission_cos.is_some() {
+        let weight = crate::penalty::HARD_TRANSMISSION_SCHEDULE[round];
+        let penalties = limits.penalties.with_hard_transmission_weight(weight);
+        if penalties.hard_transmission_cos.is_some() {
             // A harder barrier is another objective: re-evaluate before going on.
             for seed in &mut seeds {
                 seed.state.reset_objective();
