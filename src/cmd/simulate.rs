@@ -43,9 +43,6 @@ struct Output<'a> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.steps == 0 {
-        anyhow::bail!("--steps must be at least 1");
-    }
     let mechanism = Mechanism::from_path(&args.mechanism)?;
     let [start, end] = args.angles.unwrap_or_else(|| mechanism.crank_angle_range());
     let angles = CrankAngles::linspace(start, end, args.steps);

@@ -124,6 +124,11 @@ impl Penalties {
         })
         .collect();
         if !barriers.is_empty() {
+            // Most samples are inside every barrier: one comparison with the widest.
+            let widest = barriers
+                .iter()
+                .map(|&(kappa, _, _)| kappa * kappa)
+                .fold(f64::INFINITY, f64::min);
             for [k, i, j] in linkage.dyads() {
                 let (pk, pi, pj) = (positions[k], positions[i], positions[j]);
                 let a2 = (pk[0] - pi[0]).powi(2) + (pk[1] - pi[1]).powi(2);
@@ -137,6 +142,9 @@ impl Penalties {
                 for t in 0..steps {
                     let (dx, dy) = (xj[t] - xi[t], yj[t] - yi[t]);
                     let c = (a2 + b2 - dx * dx - dy * dy) * half_inv_ab;
+                    if c * c <= widest {
+                        continue;
+                    }
                     let mut c_bar = 0.0;
                     for &(kappa, weight, norm) in &barriers {
                         let excess = c * c - kappa * kappa;
@@ -236,10 +244,18 @@ impl Penalties {
         for joint in 0..joints {
             let (x, y) = paths.path(joint);
             for (axis, values) in [x, y].into_iter().enumerate() {
-                for &v in values {
-                    extremes[0][axis] = extremes[0][axis].max(v);
-                    extremes[1][axis] = extremes[1][axis].min(v);
-                }
+                // Plain comparisons (paths hold no NaN) so that the scan vectorises.
+                let (high, low) = values.iter().fold(
+                    (extremes[0][axis], extremes[1][axis]),
+                    |(high, low), &v| {
+                        (
+                            if v > high { v } else { high },
+                            if v < low { v } else { low },
+                        )
+                    },
+                );
+                extremes[0][axis] = high;
+                extremes[1][axis] = low;
             }
         }
         // The smooth extremes exceed the true ones by at most tau ln(count).

@@ -309,6 +309,11 @@ pub struct StageCounts {
     pub stage1: usize,
     /// Refined in stage 2.
     pub stage2: usize,
+    /// Objective evaluations (each a simulation with its gradient) spent in stage 1, over
+    /// every candidate: where refinement time goes.
+    pub stage1_evaluations: usize,
+    /// Objective evaluations spent in stage 2.
+    pub stage2_evaluations: usize,
     /// Passed the final 2000-step check.
     pub verified: usize,
     /// Refined candidates refused by the final check, by reason.
@@ -571,6 +576,7 @@ pub fn synthesize(
         cancel,
     );
     check_cancel()?;
+    let stage1_evaluations: usize = seeds.iter().map(|s| s.state.evaluations).sum();
     seeds.retain(|s| s.state.value.is_finite());
     let stage1_count = seeds.len();
     seeds.sort_by(|a, b| {
@@ -603,6 +609,7 @@ pub fn synthesize(
         seed.state.reset_objective();
     }
     let stage2_count = seeds.len();
+    let evaluations_before_stage2: usize = seeds.iter().map(|s| s.state.evaluations).sum();
     // Successive halving: every candidate gets the first fifth of the iterations, the best
     // half the next three tenths, the best quarter the rest (always at least twice the
     // solutions asked for, and with the front the best of every joint class). Retired
@@ -669,6 +676,11 @@ pub fn synthesize(
         check_cancel()?;
     }
     seeds.extend(retired);
+    let stage2_evaluations = seeds
+        .iter()
+        .map(|s| s.state.evaluations)
+        .sum::<usize>()
+        .saturating_sub(evaluations_before_stage2);
 
     // Final check at 2000 angles in the user's units, certified between them.
     let finished: Vec<std::result::Result<(f64, Solution), Rejections>> = seeds
@@ -728,6 +740,8 @@ pub fn synthesize(
             retrieved: counts_retrieved + front_extra,
             stage1: stage1_count,
             stage2: stage2_count,
+            stage1_evaluations,
+            stage2_evaluations,
             verified,
             rejected,
         },
@@ -959,7 +973,9 @@ fn refine_all(
                         // The coarser previous stage ended where this stage's finer crank
                         // sampling finds a lock: start again from the retrieved mechanism.
                         let history = std::mem::take(&mut seed.state.history);
+                        let spent = seed.state.evaluations;
                         seed.state = State::new(seed.start.clone());
+                        seed.state.evaluations = spent;
                         bfgs::run(
                             &problem,
                             &mut seed.state,
