@@ -63,10 +63,14 @@ def main():
     parser.add_argument("suite", choices=["micp8", "alphabet"])
     parser.add_argument("--out", required=True)
     parser.add_argument("--bin", default=os.path.join(ROOT, "target", "release", "linksmith"))
+    parser.add_argument("--only", default=None, help="comma-separated curve names to run (default: all)")
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     rows = []
+    only = set(args.only.split(",")) if args.only else None
     for name, path, closed in suite_curves(args.suite, args.out):
+        if only is not None and name not in only:
+            continue
         out_json = os.path.join(args.out, f"{name}.json")
         cmd = [args.bin, "synth", "--target", path, "--json", "--out", os.path.join(args.out, name),
                "--closed" if closed else "--open"] + extra

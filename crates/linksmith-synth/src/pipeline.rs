@@ -811,18 +811,23 @@ fn rerank(
     count: usize,
     limits: &Limits,
 ) -> Vec<Ranked> {
-    // An open stroke is registered onto the part of each candidate's loop that it fits best
-    // (the learned retriever finds candidates by such partial matches); a closed target onto
-    // the whole loop.
+    // An open stroke can be drawn over part of a candidate's loop (the learned retriever
+    // finds candidates by such partial matches) or, retracing, over its whole loop: it is
+    // registered both ways, onto the sub-arc it fits best and as its there-and-back loop onto
+    // the whole loop, and the better start is kept after re-ranking. A closed target is
+    // registered onto the whole loop.
     let stroke = (!target.closed).then(|| resample(&target.points, OPEN_RERANK_POINTS, false));
+    // Sub-arcs of at least a quarter of the loop: a stroke drawn over a shorter piece needs
+    // a mechanism far larger than the stroke and a crank turned through a few degrees (a
+    // straight stroke fits a short, nearly straight piece of almost any loop).
     let sub_arc_options = linksmith_curve::SubArcOptions {
-        length_fractions: (1..=10).map(|k| k as f64 * 0.1).collect(),
+        length_fractions: (0..=9).map(|k| 0.25 + k as f64 * 0.75 / 9.0).collect(),
         refinements: 1,
     };
     let mut ranked: Vec<Ranked> = retrieved
         .par_iter()
-        .filter_map(|candidate| {
-            if let Some(stroke) = &stroke {
+        .flat_map_iter(|candidate| {
+            let sub_arc = stroke.as_ref().and_then(|stroke| {
                 let stored = atlas.curve(candidate.atlas_index).len();
                 let curve = atlas_curve(atlas, candidate.atlas_index, stored);
                 let found = linksmith_curve::register_sub_arc(
@@ -844,14 +849,14 @@ fn rerank(
                     reversed: found.reversed,
                     residual: found.residual,
                 };
-                return Some((found.residual, candidate.atlas_index, registration));
-            }
+                Some((found.residual, candidate.atlas_index, registration))
+            });
             let curve = atlas_curve(
                 atlas,
                 candidate.atlas_index,
                 target.registration_query.len(),
             );
-            let registration = register(
+            let whole_loop = register(
                 &target.registration_query,
                 &curve,
                 RegistrationOptions {
@@ -859,8 +864,9 @@ fn rerank(
                     allow_mirror: options.allow_mirror,
                 },
             )
-            .ok()?;
-            Some((registration.residual, candidate.atlas_index, registration))
+            .ok()
+            .map(|registration| (registration.residual, candidate.atlas_index, registration));
+            sub_arc.into_iter().chain(whole_loop)
         })
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -868,6 +874,15 @@ fn rerank(
         // Look deeper than `count` so that compact candidates can move up.
         ranked.truncate(3 * count);
         let working_diagonal = limits.target_diagonal / target.scale;
+        // A simple open stroke (a line, an arc) fits a short piece of many loops almost
+        // exactly, mostly on mechanisms far larger than the stroke; below this residual
+        // (1 % of the stroke's RMS radius) the fit cannot tell starts apart and the extent
+        // must. Closed targets are registered onto whole loops and keep their residuals.
+        let floor = if target.closed {
+            0.0
+        } else {
+            OPEN_RESIDUAL_FLOOR
+        };
         ranked = ranked
             .into_par_iter()
             .map(|(residual, index, registration)| {
@@ -877,11 +892,14 @@ fn rerank(
                         let excess = (extent / working_diagonal / limit - 1.0).max(0.0);
                         (1.0 + excess) * (1.0 + excess)
                     });
-                (residual * factor, index, registration)
+                (residual.max(floor) * factor, index, registration)
             })
             .collect();
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     }
+    // The better of an open stroke's two registrations of each candidate.
+    let mut seen = std::collections::HashSet::new();
+    ranked.retain(|entry| seen.insert(entry.1));
     ranked.truncate(count);
     // Whole-point shifts leave up to half a point spacing of sliding between the two
     // samplings, which biases the fitted rotation and scale; refine the sub-point offset.
@@ -908,6 +926,10 @@ fn rerank(
 /// Points of an open stroke when it is registered onto sub-arcs of candidates' loops
 /// (fewer than the objective's: this only ranks and places candidates).
 const OPEN_RERANK_POINTS: usize = 100;
+
+/// Residual (mean squared distance, stroke of unit RMS radius) below which sub-arc fits of
+/// an open stroke count as equally good when the extent re-ranks them.
+const OPEN_RESIDUAL_FLOOR: f64 = 1e-3;
 
 /// Box diagonal of every joint over a full turn at 72 angles (atlas mechanisms turn fully);
 /// `None` if it does not assemble there.

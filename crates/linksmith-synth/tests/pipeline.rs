@@ -216,6 +216,31 @@ fn an_open_stroke_cut_from_an_atlas_path_finds_that_mechanism() {
     assert!(best.od_normalized < 1e-4, "OD {}", best.od_normalized);
 }
 
+/// Regression: a straight stroke fits a short, nearly straight piece of almost any loop, so
+/// sub-arc registration ranked first the starts that draw it with a crank turned a few
+/// degrees on a mechanism a hundred times larger, and under the default limits nothing was
+/// left (a straight line got no solution). Sub-arcs are now at least a quarter of the loop
+/// and the stroke is also registered as its there-and-back loop.
+#[test]
+fn a_straight_stroke_has_a_solution_within_the_default_limits() {
+    let points: Vec<[f64; 2]> = (0..100).map(|i| [3.0, 10.0 + 0.4 * i as f64]).collect();
+    let target = Target::new("line", points, Some(false), 7).unwrap();
+    let defaults = SynthesisOptions::default();
+    let options = SynthesisOptions {
+        retrieve: atlas().len(),
+        rerank: 40,
+        min_transmission_deg: defaults.min_transmission_deg,
+        max_extent: defaults.max_extent,
+        ..small_options()
+    };
+    let result = synthesize_with(&target, &options).unwrap();
+    let best = &result.solutions[0];
+    assert!(best.extent_ratio <= defaults.max_extent.unwrap());
+    let [a, b] = best.mechanism.crank_angle_range();
+    assert!(b - a > 0.1, "crank range [{a}, {b}]");
+    assert!(best.od_normalized < 0.05, "OD {}", best.od_normalized);
+}
+
 #[test]
 fn refinement_decreases_the_objective() {
     let target = Target::new(
