@@ -874,10 +874,11 @@ fn rerank(
         // Look deeper than `count` so that compact candidates can move up.
         ranked.truncate(3 * count);
         let working_diagonal = limits.target_diagonal / target.scale;
-        // A simple open stroke (a line, an arc) fits a short piece of many loops almost
-        // exactly, mostly on mechanisms far larger than the stroke; below this residual
-        // (1 % of the stroke's RMS radius) the fit cannot tell starts apart and the extent
-        // must. Closed targets are registered onto whole loops and keep their residuals.
+        // A simple open stroke (a line, an arc) fits a piece of many loops almost exactly,
+        // mostly on mechanisms far larger than the stroke; below this residual (an RMS
+        // distance of about 3 % of the stroke's RMS radius) the fit cannot tell starts apart
+        // and the extent must. Closed targets are registered onto whole loops and keep their
+        // residuals.
         let floor = if target.closed {
             0.0
         } else {
