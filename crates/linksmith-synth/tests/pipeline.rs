@@ -194,8 +194,10 @@ fn an_open_stroke_is_matched_with_a_crank_range() {
 /// the sub-arc it fits, the mechanism the stroke was cut from is found again, exactly.
 #[test]
 fn an_open_stroke_cut_from_an_atlas_path_finds_that_mechanism() {
+    // Most of the turn, so that the stroke is more than the shortest sub-arc tried (a
+    // quarter of the loop's length).
     let index = 40;
-    let points = traced(index, 0.5, 2.6, 150, moved());
+    let points = traced(index, 0.5, 4.5, 150, moved());
     let target = Target::new("stroke", points, Some(false), 7).unwrap();
     // Every atlas entry goes to the re-ranking.
     let options = SynthesisOptions {
