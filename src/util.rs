@@ -106,12 +106,7 @@ pub const MAX_STEPS: usize = 1_000_000;
 
 /// Parses a crank-angle count in `1..=MAX_STEPS`.
 pub fn parse_steps(text: &str) -> Result<usize, String> {
-    match text.parse::<usize>() {
-        Ok(steps) if (1..=MAX_STEPS).contains(&steps) => Ok(steps),
-        _ => Err(format!(
-            "must be a whole number in 1..={MAX_STEPS}, got {text:?}"
-        )),
-    }
+    parse_count(text, MAX_STEPS)
 }
 
 /// Most worker threads `--threads` accepts (beyond the cores, threads only add overhead; tens
@@ -120,11 +115,14 @@ pub const MAX_THREADS: usize = 1024;
 
 /// Parses a worker thread count in `1..=MAX_THREADS`.
 pub fn parse_threads(text: &str) -> Result<usize, String> {
+    parse_count(text, MAX_THREADS)
+}
+
+/// A whole number in `1..=max`, or a message naming the range and the text given.
+fn parse_count(text: &str, max: usize) -> Result<usize, String> {
     match text.parse::<usize>() {
-        Ok(threads) if (1..=MAX_THREADS).contains(&threads) => Ok(threads),
-        _ => Err(format!(
-            "must be a whole number in 1..={MAX_THREADS}, got {text:?}"
-        )),
+        Ok(count) if (1..=max).contains(&count) => Ok(count),
+        _ => Err(format!("must be a whole number in 1..={max}, got {text:?}")),
     }
 }
 

@@ -698,6 +698,40 @@ pub struct SubArcMatch {
     pub points: Vec<[f64; 2]>,
 }
 
+/// The loop `samples` (`k` points) as complex numbers about `centre`, forwards or, when
+/// `reversed`, backwards from the same first point: the sequence both sub-arc searches slide
+/// their windows along.
+fn loop_sequence(samples: &[[f64; 2]], centre: [f64; 2], reversed: bool) -> Vec<Complex64> {
+    let k = samples.len();
+    (0..k)
+        .map(|j| {
+            let p = samples[if reversed { (k - j) % k } else { j }];
+            Complex64::new(p[0] - centre[0], p[1] - centre[1])
+        })
+        .collect()
+}
+
+/// The `m` points of the window starting at `start` of `path` resampled closed to `k`
+/// points (backwards when `reversed`), and the index of its first point in the forward
+/// resampling.
+pub(crate) fn loop_window(
+    path: &[[f64; 2]],
+    k: usize,
+    start: usize,
+    reversed: bool,
+    m: usize,
+) -> (Vec<[f64; 2]>, usize) {
+    let samples = resample(path, k, true);
+    let points = (0..m)
+        .map(|i| {
+            let j = (start + i) % k;
+            samples[if reversed { (k - j) % k } else { j }]
+        })
+        .collect();
+    let first = if reversed { (k - start) % k } else { start };
+    (points, first)
+}
+
 /// Best window for one loop resolution `k`: `(raw, start, reversed)`.
 fn score_windows(
     planner: &mut FftPlanner<f64>,
@@ -720,12 +754,7 @@ fn score_windows(
     fft.process(&mut za);
     let mut best = (f64::INFINITY, 0, false);
     for reversed in [false, true] {
-        let seq: Vec<Complex64> = (0..k)
-            .map(|j| {
-                let p = samples[if reversed { (k - j) % k } else { j }];
-                Complex64::new(p[0] - centre[0], p[1] - centre[1])
-            })
-            .collect();
+        let seq = loop_sequence(&samples, centre, reversed);
         // Window energies: prefix sums over the sequence repeated twice.
         let mut prefix = Vec::with_capacity(2 * k + 1);
         prefix.push(0.0);
@@ -775,15 +804,8 @@ pub fn best_sub_arc(
     let (k, s, reversed) = search_lengths(m, options, |k| {
         score_windows(&mut planner, target, centre, path, k)
     });
-    let samples = resample(path, k, true);
-    let points: Vec<[f64; 2]> = (0..m)
-        .map(|i| {
-            let j = (s + i) % k;
-            samples[if reversed { (k - j) % k } else { j }]
-        })
-        .collect();
+    let (points, start_index) = loop_window(path, k, s, reversed, m);
     let od_raw = ordered_distance_raw_at(target, &points, 0, false)?;
-    let start_index = if reversed { (k - s) % k } else { s };
     Ok(SubArcMatch {
         start_fraction: start_index as f64 / k as f64,
         length_fraction: (m - 1) as f64 / k as f64,
@@ -920,12 +942,7 @@ pub(crate) fn score_windows_similarity(
     let inv_k = 1.0 / k as f64;
     let mut best = (f64::INFINITY, 0, false, false);
     for reversed in [false, true] {
-        let seq: Vec<Complex64> = (0..k)
-            .map(|j| {
-                let p = samples[if reversed { (k - j) % k } else { j }];
-                Complex64::new(p[0] - path_centre[0], p[1] - path_centre[1])
-            })
-            .collect();
+        let seq = loop_sequence(&samples, path_centre, reversed);
         let mut sums = Vec::with_capacity(2 * k + 1);
         let mut energies = Vec::with_capacity(2 * k + 1);
         sums.push(zero);

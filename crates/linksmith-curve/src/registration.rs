@@ -21,10 +21,10 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::metrics::{
-    OrderedDistancePlan, SubArcOptions, check_sub_arc_inputs, ordered_distance,
+    OrderedDistancePlan, SubArcOptions, check_sub_arc_inputs, loop_window, ordered_distance,
     ordered_distance_open, score_windows_similarity, search_lengths,
 };
-use crate::preprocess::{Similarity, centroid, resample, rms_radius};
+use crate::preprocess::{Similarity, centroid, rms_radius};
 
 /// What [`register`] may search over.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -273,13 +273,7 @@ pub fn register_sub_arc(
             score_windows_similarity(&mut planner, target, path, k, mirrors);
         (residual, s, reversed)
     });
-    let samples = resample(path, k, true);
-    let points: Vec<[f64; 2]> = (0..m)
-        .map(|i| {
-            let j = (s + i) % k;
-            samples[if reversed { (k - j) % k } else { j }]
-        })
-        .collect();
+    let (points, start_index) = loop_window(path, k, s, reversed, m);
     let registration = register(
         target,
         &points,
@@ -288,7 +282,6 @@ pub fn register_sub_arc(
             allow_mirror,
         },
     )?;
-    let start_index = if reversed { (k - s) % k } else { s };
     Ok(SubArcRegistration {
         residual: registration.residual / (registration.scale * registration.scale),
         registration,

@@ -656,8 +656,9 @@ pub fn synthesize(
         }
         let weight = crate::penalty::HARD_TRANSMISSION_SCHEDULE[round];
         let penalties = limits.penalties.with_hard_transmission_weight(weight);
-        if penalties.hard_transmission_cos.is_some() {
-            // A harder barrier is another objective: re-evaluate before going on.
+        if round > 0 && penalties.hard_transmission_cos.is_some() {
+            // A harder barrier is another objective: re-evaluate before going on (round 0
+            // starts from the reset after stage 1).
             for seed in &mut seeds {
                 seed.state.reset_objective();
             }
