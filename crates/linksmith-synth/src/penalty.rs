@@ -137,6 +137,12 @@ impl Penalties {
                 let half_inv_ab = 0.5 / ab;
                 let (xi, yi) = paths.path(i);
                 let (xj, yj) = paths.path(j);
+                let (xi, yi, xj, yj) = (&xi[..steps], &yi[..steps], &xj[..steps], &yj[..steps]);
+                // Most dyads stay inside every barrier over the whole turn: a branch-free
+                // pass finds the largest c^2 and skips them.
+                if peak_cosine_squared(xi, yi, xj, yj, a2 + b2, half_inv_ab) <= widest {
+                    continue;
+                }
                 let (mut a2_bar, mut b2_bar) = (0.0, 0.0);
                 let mut adjoint_i = Vec::new();
                 for t in 0..steps {
@@ -239,24 +245,20 @@ impl Penalties {
         const CUTOFF: f64 = 40.0;
         let tau = SOFTMAX_TEMPERATURE;
         let joints = paths.joint_count();
-        // [max, min] per axis.
+        // [max, min] per axis, over all joints and per joint.
         let mut extremes = [[f64::NEG_INFINITY; 2], [f64::INFINITY; 2]];
+        let mut joint_extremes = Vec::with_capacity(joints);
         for joint in 0..joints {
             let (x, y) = paths.path(joint);
+            let mut own = [[f64::NEG_INFINITY; 2], [f64::INFINITY; 2]];
             for (axis, values) in [x, y].into_iter().enumerate() {
-                // Plain comparisons (paths hold no NaN) so that the scan vectorises.
-                let (high, low) = values.iter().fold(
-                    (extremes[0][axis], extremes[1][axis]),
-                    |(high, low), &v| {
-                        (
-                            if v > high { v } else { high },
-                            if v < low { v } else { low },
-                        )
-                    },
-                );
-                extremes[0][axis] = high;
-                extremes[1][axis] = low;
+                let (high, low) = max_and_min(values);
+                own[0][axis] = high;
+                own[1][axis] = low;
+                extremes[0][axis] = extremes[0][axis].max(high);
+                extremes[1][axis] = extremes[1][axis].min(low);
             }
+            joint_extremes.push(own);
         }
         // The smooth extremes exceed the true ones by at most tau ln(count).
         let count = (joints * paths.steps()).max(1) as f64;
@@ -267,17 +269,32 @@ impl Penalties {
             return 0.0;
         }
         let window = CUTOFF * tau;
+        // Which (joint, axis, side) come within the window of the overall extreme: only those
+        // samples weigh anything (usually one or two joints per side).
+        let near = |own: &[[f64; 2]; 2], axis: usize| {
+            (
+                own[0][axis] > extremes[0][axis] - window,
+                own[1][axis] < extremes[1][axis] + window,
+            )
+        };
         let mut sums = [[0.0; 2]; 2];
-        for joint in 0..joints {
+        for (joint, own) in joint_extremes.iter().enumerate() {
             let (x, y) = paths.path(joint);
             for (axis, values) in [x, y].into_iter().enumerate() {
+                let (near_high, near_low) = near(own, axis);
                 let (high, low) = (extremes[0][axis], extremes[1][axis]);
-                for &v in values {
-                    if v > high - window {
-                        sums[0][axis] += ((v - high) / tau).exp();
+                if near_high {
+                    for &v in values {
+                        if v > high - window {
+                            sums[0][axis] += ((v - high) / tau).exp();
+                        }
                     }
-                    if v < low + window {
-                        sums[1][axis] += ((low - v) / tau).exp();
+                }
+                if near_low {
+                    for &v in values {
+                        if v < low + window {
+                            sums[1][axis] += ((low - v) / tau).exp();
+                        }
                     }
                 }
             }
@@ -295,23 +312,118 @@ impl Penalties {
         }
         if let Some(adjoint) = adjoint {
             let e_bar = EXTENT_WEIGHT * 2.0 * excess;
-            for joint in 0..joints {
+            for (joint, own) in joint_extremes.iter().enumerate() {
                 let (x, y) = paths.path(joint);
                 let (ax, ay) = adjoint.joint_mut(joint);
                 for (axis, (values, grads)) in [(x, ax), (y, ay)].into_iter().enumerate() {
+                    let (near_high, near_low) = near(own, axis);
                     let w_bar = e_bar * width[axis] / extent;
                     let (high, low) = (extremes[0][axis], extremes[1][axis]);
-                    for (v, g) in values.iter().zip(grads.iter_mut()) {
-                        if *v > high - window {
-                            *g += w_bar * ((v - high) / tau).exp() / sums[0][axis];
+                    if near_high {
+                        for (v, g) in values.iter().zip(grads.iter_mut()) {
+                            if *v > high - window {
+                                *g += w_bar * ((v - high) / tau).exp() / sums[0][axis];
+                            }
                         }
-                        if *v < low + window {
-                            *g -= w_bar * ((low - v) / tau).exp() / sums[1][axis];
+                    }
+                    if near_low {
+                        for (v, g) in values.iter().zip(grads.iter_mut()) {
+                            if *v < low + window {
+                                *g -= w_bar * ((low - v) / tau).exp() / sums[1][axis];
+                            }
                         }
                     }
                 }
             }
         }
         EXTENT_WEIGHT * excess * excess
+    }
+}
+
+/// Lanes of the branch-free scans: independent running maxima that the compiler keeps in
+/// vector registers (a single running maximum of floats is a serial chain it may not
+/// reorder).
+const LANES: usize = 4;
+
+/// The largest `c^2` over the turn, `c = (sum_sq - |X_j - X_i|^2) half_inv_ab` the dyad's
+/// transmission cosine.
+fn peak_cosine_squared(
+    xi: &[f64],
+    yi: &[f64],
+    xj: &[f64],
+    yj: &[f64],
+    sum_sq: f64,
+    half_inv_ab: f64,
+) -> f64 {
+    let cosine_squared = |t: usize| {
+        let (dx, dy) = (xj[t] - xi[t], yj[t] - yi[t]);
+        let c = (sum_sq - dx * dx - dy * dy) * half_inv_ab;
+        c * c
+    };
+    let steps = xi.len().min(yi.len()).min(xj.len()).min(yj.len());
+    let whole = steps - steps % LANES;
+    let mut peaks = [0.0_f64; LANES];
+    for start in (0..whole).step_by(LANES) {
+        for (lane, peak) in peaks.iter_mut().enumerate() {
+            let c2 = cosine_squared(start + lane);
+            *peak = if c2 > *peak { c2 } else { *peak };
+        }
+    }
+    (whole..steps)
+        .map(cosine_squared)
+        .chain(peaks)
+        .fold(0.0, f64::max)
+}
+
+/// `(max, min)` of `values` (no NaN; `(-inf, inf)` when empty).
+fn max_and_min(values: &[f64]) -> (f64, f64) {
+    let mut highs = [f64::NEG_INFINITY; LANES];
+    let mut lows = [f64::INFINITY; LANES];
+    let chunks = values.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for lane in 0..LANES {
+            let v = chunk[lane];
+            highs[lane] = if v > highs[lane] { v } else { highs[lane] };
+            lows[lane] = if v < lows[lane] { v } else { lows[lane] };
+        }
+    }
+    let high = highs
+        .iter()
+        .chain(rest)
+        .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+    let low = lows
+        .iter()
+        .chain(rest)
+        .fold(f64::INFINITY, |a, &b| a.min(b));
+    (high, low)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wave(n: usize, phase: f64) -> Vec<f64> {
+        (0..n)
+            .map(|t| (0.37 * t as f64 + phase).sin() * (1.0 + 0.01 * t as f64))
+            .collect()
+    }
+
+    #[test]
+    fn lane_scans_match_plain_folds_at_every_length() {
+        for n in 0..11 {
+            let (xi, yi, xj, yj) = (wave(n, 0.0), wave(n, 1.0), wave(n, 2.0), wave(n, 3.0));
+            let expected = (0..n)
+                .map(|t| {
+                    let (dx, dy) = (xj[t] - xi[t], yj[t] - yi[t]);
+                    let c = (2.5 - dx * dx - dy * dy) * 0.4;
+                    c * c
+                })
+                .fold(0.0, f64::max);
+            assert_eq!(peak_cosine_squared(&xi, &yi, &xj, &yj, 2.5, 0.4), expected);
+            let high = xi.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let low = xi.iter().copied().fold(f64::INFINITY, f64::min);
+            assert_eq!(max_and_min(&xi), (high, low));
+        }
     }
 }
