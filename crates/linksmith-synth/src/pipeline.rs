@@ -333,6 +333,11 @@ pub struct Rejections {
     pub ground_box: usize,
     /// A link was shorter than the shortest link allowed.
     pub min_link: usize,
+    /// The largest worst transmission angle (degrees) among the candidates refused for it:
+    /// how far `--min-transmission` would have to come down for one of them to pass.
+    pub best_refused_transmission_deg: Option<f64>,
+    /// The smallest extent ratio among the candidates refused for their extent.
+    pub least_refused_extent_ratio: Option<f64>,
 }
 
 impl Rejections {
@@ -342,6 +347,43 @@ impl Rejections {
         self.extent += other.extent;
         self.ground_box += other.ground_box;
         self.min_link += other.min_link;
+        self.best_refused_transmission_deg = merge_option(
+            self.best_refused_transmission_deg,
+            other.best_refused_transmission_deg,
+            f64::max,
+        );
+        self.least_refused_extent_ratio = merge_option(
+            self.least_refused_extent_ratio,
+            other.least_refused_extent_ratio,
+            f64::min,
+        );
+    }
+
+    /// What the user could relax, with the refused candidates' best figures (when every
+    /// candidate was refused).
+    fn advice(&self, limits: &Limits) -> String {
+        let mut hints = Vec::new();
+        if let Some(deg) = self.best_refused_transmission_deg {
+            hints.push(format!(
+                "the best refused candidate keeps its dyads {deg:.1} degrees from collinear \
+                 (--min-transmission is {})",
+                limits.min_transmission_deg
+            ));
+        }
+        if let (Some(ratio), Some(limit)) = (self.least_refused_extent_ratio, limits.max_extent) {
+            hints.push(format!(
+                "the most compact refused candidate spans {ratio:.1}x the target's box \
+                 (--max-extent is {limit})"
+            ));
+        }
+        if hints.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; {}: relax these limits to get a solution",
+                hints.join(", ")
+            )
+        }
     }
 
     fn describe(&self) -> String {
@@ -361,6 +403,14 @@ impl Rejections {
         } else {
             parts.join(", ")
         }
+    }
+}
+
+/// `pick(a, b)` when both are present, else whichever is.
+fn merge_option(a: Option<f64>, b: Option<f64>, pick: fn(f64, f64) -> f64) -> Option<f64> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(pick(a, b)),
+        (a, b) => a.or(b),
     }
 }
 
@@ -721,10 +771,11 @@ pub fn synthesize(
     }
     if distinct.is_empty() {
         return Err(Error::NoSolution(format!(
-            "{} retrieved, {stage1_count} refined, {stage2_count} checked at {} angles and between them: {}",
+            "{} retrieved, {stage1_count} refined, {stage2_count} checked at {} angles and between them: {}{}",
             counts_retrieved + front_extra,
             crate::score::CHECK_STEPS,
-            rejected.describe()
+            rejected.describe(),
+            rejected.advice(&limits),
         )));
     }
     let stage2_s = stage2_started.elapsed().as_secs_f64();
@@ -1190,11 +1241,19 @@ fn finish(
         Err(r)
     };
     if motion.min_transmission_deg < limits.min_transmission_deg {
-        return reject(Rejections::default(), |r| &mut r.transmission);
+        let measured = Rejections {
+            best_refused_transmission_deg: Some(motion.min_transmission_deg),
+            ..Rejections::default()
+        };
+        return reject(measured, |r| &mut r.transmission);
     }
     let extent_ratio = motion.extent() / limits.target_diagonal;
     if limits.max_extent.is_some_and(|k| extent_ratio > k) {
-        return reject(Rejections::default(), |r| &mut r.extent);
+        let measured = Rejections {
+            least_refused_extent_ratio: Some(extent_ratio),
+            ..Rejections::default()
+        };
+        return reject(measured, |r| &mut r.extent);
     }
     if let Some([x0, y0, x1, y1]) = limits.ground_box {
         let outside = (0..n).any(|j| {

@@ -244,6 +244,32 @@ fn a_straight_stroke_has_a_solution_within_the_default_limits() {
 }
 
 #[test]
+fn when_every_candidate_is_refused_the_error_says_how_close_they_came() {
+    let target = Target::new(
+        "impossible",
+        traced(7, 0.0, TAU, 120, moved()),
+        Some(true),
+        7,
+    )
+    .unwrap();
+    let options = SynthesisOptions {
+        min_transmission_deg: 60.0,
+        max_extent: Some(1.0),
+        ..small_options()
+    };
+    let error = synthesize_with(&target, &options).unwrap_err().to_string();
+    assert!(
+        error.contains("below the smallest transmission angle"),
+        "{error}"
+    );
+    assert!(
+        error.contains("degrees from collinear (--min-transmission is 60)"),
+        "{error}"
+    );
+    assert!(error.contains("relax these limits"), "{error}");
+}
+
+#[test]
 fn refinement_decreases_the_objective() {
     let target = Target::new(
         "ellipse",
