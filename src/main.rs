@@ -12,7 +12,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 mod util;
 mod bench;
 mod cmd;
-mod learned;
+mod progress;
 
 /// Design planar one-degree-of-freedom linkages that trace a target path.
 #[derive(Parser)]

@@ -1,10 +1,7 @@
 //! Small helpers shared by the subcommands: error printing, standard output that survives a
-//! closed pipe, atomic file writes, bounded numeric arguments.
+//! closed pipe, bounded numeric arguments, the Ctrl-C flag.
 
 use std::io::Write;
-use std::path::Path;
-
-use anyhow::Context;
 
 /// Prints an error and its chain of causes to stderr, skipping causes whose text the
 /// message above already contains (library errors often quote their source).
@@ -20,34 +17,8 @@ pub fn report_error(error: &anyhow::Error) {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename,
-/// so a reader never sees a half-written file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(parent) if !parent.as_os_str().is_empty() => parent.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("cannot create directory {}", dir.display()))?;
-    let file_name = path
-        .file_name()
-        .with_context(|| format!("{} is not a file path", path.display()))?;
-    let temp = dir.join(format!(
-        ".{}.tmp{}",
-        file_name.to_string_lossy(),
-        std::process::id()
-    ));
-    {
-        let mut file = std::fs::File::create(&temp)
-            .with_context(|| format!("cannot create {}", temp.display()))?;
-        file.write_all(bytes)
-            .and_then(|_| file.sync_all())
-            .with_context(|| format!("cannot write {}", temp.display()))?;
-    }
-    std::fs::rename(&temp, path)
-        .with_context(|| format!("cannot move {} to {}", temp.display(), path.display()))?;
-    Ok(())
-}
+/// The one atomic writer lives in the library; subcommands use it from here.
+pub use linksmith_app::write_atomic;
 
 /// The reader of standard output went away (`linksmith layers M | head`): not a failure, so
 /// `main` exits 0 without a message; any other write error is reported.

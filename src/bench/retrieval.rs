@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
 use super::{Record, Reporter};
-use crate::learned::load_model;
+use linksmith_app::retrievers::load_model;
 
 /// Options of this benchmark.
 pub struct RetrievalBench<'a> {

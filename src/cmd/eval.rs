@@ -1,13 +1,16 @@
 //! `linksmith eval`: synthesis on every curve of a benchmark suite, paper-style table.
 
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::PathBuf;
 
 use anyhow::Context;
+use linksmith_app::eval::{
+    CurveOutcome, EvalEvent, EvalOptions, Suite, SweepSummary, evaluate, load_suite, score_of,
+};
 use serde::Serialize;
 
-use crate::cmd::synth::{open_atlas, run_synthesis};
-use crate::util::print_json;
+use crate::cmd::synth::open_atlas;
+use crate::progress::Bars;
+use crate::util::{cancel_flag, print_json};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -77,107 +80,43 @@ struct SummaryLine<'a> {
     failed: usize,
 }
 
-struct Curve {
-    name: String,
-    points: Vec<[f64; 2]>,
-    closed: Option<bool>,
-}
-
-/// What one sweep (one joint limit) produced.
-struct Sweep {
-    max_joints: Option<usize>,
-    rows: Vec<linksmith_viz::EvalRow>,
-    grid: Vec<linksmith_viz::EvalGridCell>,
-    mean_cd: f64,
-    mean_od: f64,
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
-    args.knobs.options().validate()?;
+    let options = EvalOptions {
+        synthesis: args.knobs.options(),
+        runs: args.runs,
+        max_joints: args.knobs.max_joints.iter().map(|&n| Some(n)).collect(),
+    };
+    options.validate()?;
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
-    let (suite_name, curves, normalised, exclude_test) = load_suite(&args, &atlas)?;
-    let mut options = args.knobs.options();
-    options.solutions = 1;
-    options.exclude_test_split = exclude_test;
-    let mut limits: Vec<Option<usize>> = args.knobs.max_joints.iter().map(|&n| Some(n)).collect();
-    limits.sort();
-    limits.dedup();
-    if limits.is_empty() {
-        limits.push(None);
-    }
+    let suite = load_suite(&args.suite, &atlas, args.atlas_curves, args.limit)?;
+    let limits = options.limits();
     let sweeping = limits.len() > 1;
     let retrievers = args.knobs.retrievers(args.atlas.is_none());
-    let mut sweeps = Vec::new();
-    for &limit in &limits {
-        options.max_joints = limit;
-        if sweeping && !args.json {
-            outln!(
-                "max joints {}",
-                limit.map_or_else(|| "any".into(), |n| n.to_string())
-            )?;
-        }
-        sweeps.push(run_suite(
-            &args,
-            Search {
-                atlas: &atlas,
-                retrievers: &retrievers,
-            },
-            &suite_name,
-            &curves,
-            normalised,
-            &mut options,
-            sweeping,
-        )?);
-    }
+    let bars = Bars::default();
+    let mut header_for: Option<Option<usize>> = None;
+    let mut print = |event: EvalEvent<'_>| -> anyhow::Result<()> {
+        bars.suspend(|| match event {
+            EvalEvent::Curve(outcome) => {
+                print_curve(&args, &suite, outcome, sweeping, &mut header_for)
+            }
+            EvalEvent::Sweep(summary) => print_summary(&args, &suite, summary),
+        })
+    };
+    let sweeps = evaluate(
+        &suite,
+        &atlas,
+        &retrievers,
+        &options,
+        &mut print,
+        &|event| bars.draw(event),
+        cancel_flag(),
+    );
+    bars.finish();
+    let sweeps = sweeps?;
 
     if let Some(path) = &args.report {
-        let mut settings = crate::cmd::synth::options_settings(&options);
-        settings.retain(|(name, _)| name != "max_joints" && name != "seed" && name != "solutions");
-        settings.push(("suite".into(), args.suite.clone()));
-        settings.push(("curves".into(), curves.len().to_string()));
-        settings.push((
-            "scoring".into(),
-            if normalised {
-                "normalised by RMS radius"
-            } else {
-                "original scale"
-            }
-            .into(),
-        ));
-        settings.push(("runs per curve".into(), args.runs.max(1).to_string()));
-        settings.push(("seed".into(), args.knobs.seed.to_string()));
-        settings.push((
-            "max joints".into(),
-            limits
-                .iter()
-                .map(|l| l.map_or_else(|| "any".into(), |n| n.to_string()))
-                .collect::<Vec<_>>()
-                .join(", "),
-        ));
-        settings.push(("atlas".into(), atlas.dir().display().to_string()));
-        settings.push(("atlas size".into(), atlas.len().to_string()));
-        let error_vs_joints = sweeping.then(|| {
-            sweeps
-                .iter()
-                .filter_map(|s| {
-                    Some(linksmith_viz::JointSweepPoint {
-                        max_joints: s.max_joints?,
-                        mean_chamfer_distance: s.mean_cd,
-                        mean_ordered_distance: s.mean_od,
-                    })
-                })
-                .collect()
-        });
-        // The table lists every sweep; the grid shows the last (largest) limit.
-        let rows = sweeps.iter().flat_map(|s| s.rows.iter().cloned()).collect();
-        let grid = sweeps.last().map(|s| s.grid.clone()).unwrap_or_default();
-        let report = linksmith_viz::EvalReport {
-            suite: suite_name.clone(),
-            rows,
-            grid,
-            error_vs_joints,
-            settings,
-        };
+        let report =
+            linksmith_app::report::eval_report(&suite, &sweeps, &options, &args.suite, &atlas);
         let html = linksmith_viz::render_eval_report(&report);
         crate::util::write_atomic(path, html.as_bytes())
             .with_context(|| format!("cannot write the report {}", path.display()))?;
@@ -186,32 +125,67 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Where candidates come from.
-struct Search<'a> {
-    atlas: &'a linksmith_atlas::Atlas,
-    retrievers: &'a crate::learned::Retrievers,
+/// One sweep's summary line.
+fn print_summary(args: &Args, suite: &Suite, summary: &SweepSummary) -> anyhow::Result<()> {
+    if args.json {
+        print_json(&SummaryLine {
+            suite: &suite.name,
+            summary: true,
+            max_joints: summary.max_joints,
+            curves: summary.curves,
+            mean_cd: summary.mean_cd,
+            sd_cd: summary.sd_cd,
+            mean_od: summary.mean_od,
+            sd_od: summary.sd_od,
+            median_seconds: summary.median_seconds,
+            failed: summary.failed,
+        })
+    } else {
+        outln!(
+            "mean CD {:.6} ± {:.6}, mean OD {:.6} ± {:.6} over {} curves ({} {}){}; median {:.2} s per curve; {} failed",
+            summary.mean_cd,
+            summary.sd_cd,
+            summary.mean_od,
+            summary.sd_od,
+            summary.curves,
+            suite.name,
+            if suite.normalised {
+                "normalised by RMS radius"
+            } else {
+                "original scale"
+            },
+            summary
+                .max_joints
+                .map(|n| format!(", at most {n} joints"))
+                .unwrap_or_default(),
+            summary.median_seconds,
+            summary.failed
+        )
+    }
 }
 
-/// Runs every curve once at `options.max_joints`, printing a row per curve and a summary.
-fn run_suite(
+/// One curve's line (a table row, or a JSON line), with the table header before the first
+/// row of each joint limit.
+fn print_curve(
     args: &Args,
-    search: Search<'_>,
-    suite_name: &str,
-    curves: &[Curve],
-    normalised: bool,
-    options: &mut linksmith_synth::SynthesisOptions,
+    suite: &Suite,
+    outcome: &CurveOutcome,
     sweeping: bool,
-) -> anyhow::Result<Sweep> {
-    let Search { atlas, retrievers } = search;
-    let max_joints = options.max_joints;
-    let label = |name: &str| match (sweeping, max_joints) {
-        (true, Some(n)) => format!("{name} (≤{n} joints)"),
-        _ => name.to_string(),
-    };
-    let (mut cds, mut ods, mut seconds) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut rows, mut grid) = (Vec::new(), Vec::new());
-    let mut failed = 0;
-    if !args.json {
+    header_for: &mut Option<Option<usize>>,
+) -> anyhow::Result<()> {
+    for failure in &outcome.failures {
+        eprintln!("{}: {failure}", outcome.curve);
+    }
+    if !args.json && *header_for != Some(outcome.max_joints) {
+        *header_for = Some(outcome.max_joints);
+        if sweeping {
+            outln!(
+                "max joints {}",
+                outcome
+                    .max_joints
+                    .map_or_else(|| "any".into(), |n| n.to_string())
+            )?;
+        }
         outln!(
             "{:<16} {:>6} {:>12} {:>12} {:>8} {:>8}",
             "curve",
@@ -222,268 +196,44 @@ fn run_suite(
             "closed"
         )?;
     }
-    for curve in curves {
-        let started = Instant::now();
-        let target =
-            linksmith_synth::Target::new(&curve.name, curve.points.clone(), curve.closed, 7)?;
-        let mut best: Option<linksmith_synth::Solution> = None;
-        let mut best_front: Vec<linksmith_synth::Solution> = Vec::new();
-        for run in 0..args.runs.max(1) {
-            options.seed = args.knobs.seed + run as u64;
-            match run_synthesis(&target, atlas, retrievers, options) {
-                Ok(result) => {
-                    let solution = result.solutions.into_iter().next();
-                    if let Some(s) = solution {
-                        let better = best
-                            .as_ref()
-                            .is_none_or(|b| s.cd_normalized < b.cd_normalized);
-                        if better {
-                            best = Some(s);
-                            best_front = result.front;
-                        }
-                    }
-                }
-                Err(error) => eprintln!("{}: run {run}: {error}", curve.name),
-            }
-            if crate::util::cancel_flag().load(std::sync::atomic::Ordering::Relaxed) {
-                anyhow::bail!("cancelled");
-            }
-        }
-        let elapsed = started.elapsed().as_secs_f64();
-        let Some(best) = best else {
-            failed += 1;
-            eprintln!("{}: no solution", curve.name);
-            continue;
-        };
-        let (cd, od) = if normalised {
-            (best.cd_normalized, best.od_normalized)
-        } else {
-            (best.cd, best.od)
-        };
-        cds.push(cd);
-        ods.push(od);
-        seconds.push(elapsed);
-        if args.report.is_some() {
-            rows.push(linksmith_viz::EvalRow {
-                curve: label(&curve.name),
-                chamfer_distance: cd,
-                ordered_distance: od,
-                joints: best.joints(),
-                seconds: elapsed,
-            });
-            let mut target_points = target.raw.clone();
-            if target.closed && target_points.len() > 1 {
-                target_points.push(target_points[0]);
-            }
-            grid.push(linksmith_viz::EvalGridCell {
-                name: label(&curve.name),
-                target: target_points,
-                best_traced: traced_path(&best.mechanism),
-            });
-        }
-        if args.json {
-            print_json(&CurveLine {
-                suite: suite_name,
-                curve: &curve.name,
-                cd,
-                od,
-                joints: best.joints(),
-                seconds: elapsed,
-                closed: target.closed,
-                max_joints,
-                retriever: retrievers
-                    .for_target(atlas, target.closed)?
-                    .name()
-                    .to_string(),
-                min_transmission_deg: best.min_transmission_deg,
-                extent_ratio: best.extent_ratio,
-                front: options.front.then(|| {
-                    best_front
-                        .iter()
-                        .map(|s| {
-                            if normalised {
-                                (s.joints(), s.cd_normalized, s.od_normalized)
-                            } else {
-                                (s.joints(), s.cd, s.od)
-                            }
-                        })
-                        .collect()
-                }),
-            })?;
-        } else {
-            outln!(
-                "{:<16} {:>6} {:>12.6} {:>12.6} {:>8.2} {:>8}",
-                curve.name,
-                best.joints(),
-                cd,
-                od,
-                elapsed,
-                target.closed
-            )?;
-        }
-    }
-    let (mean_cd, sd_cd) = mean_sd(&cds);
-    let (mean_od, sd_od) = mean_sd(&ods);
-    let median_seconds = median(&mut seconds);
+    let Some(best) = &outcome.best else {
+        eprintln!("{}: no solution", outcome.curve);
+        return Ok(());
+    };
+    let (cd, od) = score_of(best, suite.normalised);
     if args.json {
-        print_json(&SummaryLine {
-            suite: suite_name,
-            summary: true,
-            max_joints,
-            curves: cds.len(),
-            mean_cd,
-            sd_cd,
-            mean_od,
-            sd_od,
-            median_seconds,
-            failed,
-        })?;
+        print_json(&CurveLine {
+            suite: &suite.name,
+            curve: &outcome.curve,
+            cd,
+            od,
+            joints: best.joints(),
+            seconds: outcome.seconds,
+            closed: outcome.closed,
+            max_joints: outcome.max_joints,
+            retriever: outcome.retriever.clone(),
+            min_transmission_deg: best.min_transmission_deg,
+            extent_ratio: best.extent_ratio,
+            front: args.knobs.front.then(|| {
+                outcome
+                    .front
+                    .iter()
+                    .map(|s| {
+                        let (cd, od) = score_of(s, suite.normalised);
+                        (s.joints(), cd, od)
+                    })
+                    .collect()
+            }),
+        })
     } else {
         outln!(
-            "mean CD {mean_cd:.6} ± {sd_cd:.6}, mean OD {mean_od:.6} ± {sd_od:.6} over {} curves ({} {}){}; median {median_seconds:.2} s per curve; {failed} failed",
-            cds.len(),
-            suite_name,
-            if normalised {
-                "normalised by RMS radius"
-            } else {
-                "original scale"
-            },
-            max_joints
-                .map(|n| format!(", at most {n} joints"))
-                .unwrap_or_default()
-        )?;
+            "{:<16} {:>6} {:>12.6} {:>12.6} {:>8.2} {:>8}",
+            outcome.curve,
+            best.joints(),
+            cd,
+            od,
+            outcome.seconds,
+            outcome.closed
+        )
     }
-    Ok(Sweep {
-        max_joints,
-        rows,
-        grid,
-        mean_cd,
-        mean_od,
-    })
-}
-
-/// The path of the mechanism's traced joint over its crank-angle range.
-fn traced_path(mechanism: &linksmith_mech::Mechanism) -> Vec<[f64; 2]> {
-    use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
-    let [start, end] = mechanism.crank_angle_range();
-    let angles = CrankAngles::linspace(start, end, 400);
-    let mut paths = Trajectories::default();
-    let assembly = simulate(
-        &Linkage::new(mechanism),
-        mechanism.positions(),
-        &angles,
-        &mut paths,
-    );
-    let assembled = assembly.lock().map_or(400, |lock| lock.index);
-    let mut points = paths.points(mechanism.target());
-    points.truncate(assembled.max(1));
-    points
-}
-
-fn mean_sd(values: &[f64]) -> (f64, f64) {
-    if values.is_empty() {
-        return (f64::NAN, f64::NAN);
-    }
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    (mean, var.sqrt())
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    values.sort_by(f64::total_cmp);
-    let m = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[m]
-    } else {
-        0.5 * (values[m - 1] + values[m])
-    }
-}
-
-/// Curves of the suite, whether they are scored normalised, and whether retrieval must skip
-/// the atlas test split.
-fn load_suite(
-    args: &Args,
-    atlas: &linksmith_atlas::Atlas,
-) -> anyhow::Result<(String, Vec<Curve>, bool, bool)> {
-    let mut curves = Vec::new();
-    let (name, normalised, exclude_test) = if args.suite == "atlas-test" {
-        for index in atlas.test_subset(args.atlas_curves) {
-            let points = atlas
-                .curve(index)
-                .iter()
-                .map(|p| [f64::from(p[0]), f64::from(p[1])])
-                .collect();
-            curves.push(Curve {
-                name: format!("atlas-{index}"),
-                points,
-                closed: Some(true),
-            });
-        }
-        ("atlas-test".to_string(), true, true)
-    } else {
-        let path = Path::new(&args.suite);
-        if path.is_dir() {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-                .with_context(|| format!("cannot list {}", path.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    matches!(
-                        p.extension().and_then(|e| e.to_str()),
-                        Some("csv" | "json" | "svg" | "txt" | "tsv")
-                    )
-                })
-                .collect();
-            files.sort();
-            for file in files {
-                let raw = linksmith_curve::read_curve(&file)?;
-                curves.push(Curve {
-                    name: file
-                        .file_stem()
-                        .map(|s| s.to_string_lossy().into_owned())
-                        .unwrap_or_default(),
-                    points: raw.points,
-                    closed: None,
-                });
-            }
-            let name = path
-                .file_name()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| args.suite.clone());
-            (name, false, false)
-        } else {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read suite {}", path.display()))?;
-            let value: serde_json::Value = serde_json::from_str(&text)
-                .with_context(|| format!("{} is not JSON", path.display()))?;
-            let letters = value["letters"]
-                .as_array()
-                .with_context(|| format!("{}: no \"letters\" list", path.display()))?;
-            for letter in letters {
-                let letter = letter.as_str().context("letters must be strings")?;
-                let points: Vec<[f64; 2]> = serde_json::from_value(value["curves"][letter].clone())
-                    .with_context(|| {
-                        format!("{}: curve {letter} is not a point list", path.display())
-                    })?;
-                curves.push(Curve {
-                    name: letter.to_string(),
-                    points,
-                    closed: None,
-                });
-            }
-            let name = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| args.suite.clone());
-            (name, true, false)
-        }
-    };
-    if let Some(limit) = args.limit {
-        curves.truncate(limit);
-    }
-    anyhow::ensure!(!curves.is_empty(), "suite {} has no curves", args.suite);
-    Ok((name, curves, normalised, exclude_test))
 }

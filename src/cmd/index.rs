@@ -4,12 +4,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
-use linksmith_learn::index::{IndexOptions, build_index, default_index_dir};
+use linksmith_app::retrievers::{build_index_with_progress, load_model};
+use linksmith_learn::index::{IndexOptions, default_index_dir};
 use linksmith_learn::{IndexDtype, IndexSource};
 
 use crate::cmd::synth::open_atlas;
-use crate::learned::load_model;
+use crate::progress::Bars;
 use crate::util::{cancel_flag, print_json};
 
 #[derive(clap::Args)]
@@ -44,21 +44,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .out
         .unwrap_or_else(|| default_index_dir(atlas.dir(), &model.fingerprint, args.source));
     let started = Instant::now();
-    let bar = index_bar(atlas.len());
-    build_index(
+    let bars = Bars::default();
+    build_index_with_progress(
         &atlas,
-        &model.encoder,
-        &model.fingerprint,
+        &model,
         &out,
         IndexOptions {
             dtype: args.dtype,
             source: args.source,
         },
-        &|done| bar.set_position(done as u64),
+        &|event| bars.draw(event),
         cancel_flag(),
     )
     .with_context(|| format!("cannot build the index in {}", out.display()))?;
-    bar.finish_and_clear();
+    bars.finish();
     let seconds = started.elapsed().as_secs_f64();
     eprintln!(
         "indexed {} mechanisms in {seconds:.1} s into {}",
@@ -77,17 +76,4 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }))?;
     }
     Ok(())
-}
-
-/// The progress bar of an index build.
-pub fn index_bar(len: usize) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} index [{bar:30}] {pos}/{len} mechanisms ({per_sec}, eta {eta})",
-        )
-        .unwrap()
-        .progress_chars("=> "),
-    );
-    bar
 }

@@ -1,20 +1,15 @@
 //! `linksmith synth`: design mechanisms that trace a target curve.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
+use linksmith_app::retrievers::{Mode, Retrievers};
+use linksmith_app::{DesignOptions, LayerInfo, write_atomic};
 use linksmith_atlas::Atlas;
-use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
-use linksmith_make::{LayerOptions, Layering, layer_assignment, verify};
-use linksmith_synth::{
-    Event, Solution, SynthesisOptions, SynthesisResult, Target, class_name, synthesize,
-};
-use rayon::prelude::*;
-use serde::Serialize;
+use linksmith_synth::{SynthesisOptions, SynthesisResult, Target, class_name};
 
-use crate::util::{cancel_flag, print_json, write_atomic};
+use crate::progress::Bars;
+use crate::util::{cancel_flag, print_json};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -111,7 +106,7 @@ pub struct Knobs {
     /// contrastive model's embedding index) or `auto` (exact for closed targets, learned
     /// for open ones).
     #[arg(long, default_value = "auto")]
-    pub retriever: crate::learned::Mode,
+    pub retriever: Mode,
     /// Model directory for the learned retriever (default: the model built into linksmith).
     #[arg(long)]
     pub model: Option<PathBuf>,
@@ -164,8 +159,8 @@ fn parse_box(text: &str) -> Result<[f64; 4], String> {
 
 impl Knobs {
     /// The retrievers these flags select (`default_atlas`: no --atlas was given).
-    pub fn retrievers(&self, default_atlas: bool) -> crate::learned::Retrievers {
-        crate::learned::Retrievers::new(
+    pub fn retrievers(&self, default_atlas: bool) -> Retrievers {
+        Retrievers::new(
             self.retriever,
             self.model.clone(),
             self.index.clone(),
@@ -207,58 +202,6 @@ impl Knobs {
     }
 }
 
-#[derive(Serialize)]
-struct JsonSolution {
-    mechanism: serde_json::Value,
-    cd: f64,
-    od: f64,
-    cd_normalized: f64,
-    od_normalized: f64,
-    joints: usize,
-    atlas_index: usize,
-    mirrored: bool,
-    /// Objective after each BFGS iteration (working frame), both stages.
-    history: Vec<f64>,
-    /// Smallest transmission angle over the motion and every dyad, degrees (0 = collinear).
-    min_transmission_deg: f64,
-    /// Box of every joint over the motion, diagonal / the target box's diagonal.
-    extent_ratio: f64,
-    /// Shortest link, in the target's units.
-    min_link_length: f64,
-    /// What it is, for front entries ("four-bar", "six-bar", ...).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    class: Option<String>,
-    /// Layers needed to build it (only with `--manufacturable`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    layers: Option<usize>,
-    /// Whether an independent replay confirmed the layering (only with `--manufacturable`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    layering_verified: Option<bool>,
-}
-
-/// The layering found for a kept solution (`--manufacturable`).
-#[derive(Debug, Clone)]
-struct LayerInfo {
-    layering: Layering,
-    verified: bool,
-}
-
-#[derive(Serialize)]
-struct JsonOutput<'a> {
-    target: &'a str,
-    closed: bool,
-    solutions: Vec<JsonSolution>,
-    /// With `--front`: the best solution at each joint count, fewest joints first.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    front: Option<Vec<JsonSolution>>,
-    timings: linksmith_synth::Timings,
-    counts: linksmith_synth::StageCounts,
-    options: &'a SynthesisOptions,
-    atlas: String,
-    /// Which retriever found the starting mechanisms: "exact" or "learned".
-    retriever: String,
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(
         args.knobs.max_joints.len() <= 1,
@@ -278,84 +221,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None
     };
     let target = Target::new(&name, raw.points, closed, args.harmonics)?;
-    let mut options = args.knobs.options();
+    let mut synthesis = args.knobs.options();
     if let Some(solutions) = args.solutions {
-        options.solutions = solutions;
+        synthesis.solutions = solutions;
     }
-    options.units = args.units.clone();
+    synthesis.units = args.units.clone();
+    let options = DesignOptions {
+        synthesis,
+        manufacturable: args.manufacturable,
+        max_layers: args.max_layers,
+    };
     options.validate()?;
-    let manufacturable = args.manufacturable || args.max_layers.is_some();
-    if let Some(0) = args.max_layers {
-        anyhow::bail!("--max-layers must be at least 1");
-    }
-    let requested = options.solutions;
-    // The options as run: with --manufacturable the pipeline returns a deeper list to pick from.
-    let mut run_options = options.clone();
-    if manufacturable {
-        run_options.solutions = (4 * requested).max(20);
-    }
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
     let retrievers = args.knobs.retrievers(args.atlas.is_none());
-    let mut result = run_synthesis(&target, &atlas, &retrievers, &run_options)?;
-
-    let mut layer_seconds = None;
-    let layers: Option<Vec<LayerInfo>> = if manufacturable {
-        let started = std::time::Instant::now();
-        let layer_options = LayerOptions {
-            max_layers: args.max_layers,
-            ..LayerOptions::default()
-        };
-        let (kept, checked) = pick_manufacturable(
-            std::mem::take(&mut result.solutions),
-            requested,
-            &layer_options,
-        );
-        if kept.is_empty() {
-            anyhow::bail!(
-                "no buildable solution: none of the {checked} solutions checked has a layering{}",
-                args.max_layers
-                    .map(|n| format!(" with at most {n} layer{}", if n == 1 { "" } else { "s" }))
-                    .unwrap_or_default()
-            );
-        }
-        let (solutions, infos): (Vec<Solution>, Vec<LayerInfo>) = kept.into_iter().unzip();
-        result.solutions = solutions;
-        layer_seconds = Some(started.elapsed().as_secs_f64());
-        eprintln!(
-            "layering: checked {checked} solutions, kept {} buildable ones ({:.2} s)",
-            result.solutions.len(),
-            layer_seconds.unwrap_or_default()
-        );
-        Some(infos)
-    } else {
-        None
-    };
+    let bars = Bars::default();
+    let design = linksmith_app::design(
+        &target,
+        &atlas,
+        &retrievers,
+        &options,
+        &|event| bars.draw(event),
+        cancel_flag(),
+    );
+    bars.finish();
+    let design = design?;
 
     let out_dir = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("linksmith-out").join(&name));
-    write_outputs(&out_dir, &target, &result)?;
+    linksmith_app::outputs::write_outputs(&out_dir, &target, &design.result)?;
 
     if let Some(path) = &args.report {
-        let mut settings = options_settings(&options);
-        settings.push(("atlas".into(), atlas.dir().display().to_string()));
-        settings.push(("atlas size".into(), atlas.len().to_string()));
-        settings.push(("harmonics".into(), args.harmonics.to_string()));
-        settings.push(("closed".into(), target.closed.to_string()));
-        if manufacturable {
-            settings.push(("manufacturable".into(), "true".into()));
-            settings.push((
-                "max layers".into(),
-                args.max_layers
-                    .map_or_else(|| "none".into(), |n| n.to_string()),
-            ));
-            settings.push((
-                "solutions checked".into(),
-                run_options.solutions.to_string(),
-            ));
-        }
-        let report = synthesis_report(&target, &result, layers.as_deref(), settings, layer_seconds);
+        let report = linksmith_app::report::synthesis_report(&target, &design, args.harmonics);
         let html = linksmith_viz::render_synthesis_report(&report);
         write_atomic(path, html.as_bytes())
             .with_context(|| format!("cannot write the report {}", path.display()))?;
@@ -363,373 +261,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     if args.json {
-        let solutions = result
-            .solutions
-            .iter()
-            .enumerate()
-            .map(|(rank, s)| {
-                let info = layers.as_ref().map(|l| &l[rank]);
-                JsonSolution {
-                    layers: info.map(|i| i.layering.layers),
-                    layering_verified: info.map(|i| i.verified),
-                    ..json_solution(s, None)
-                }
-            })
-            .collect();
-        let front = options.front.then(|| {
-            result
-                .front
-                .iter()
-                .map(|s| json_solution(s, Some(class_name(s.joints()))))
-                .collect()
-        });
-        print_json(&JsonOutput {
-            target: &name,
-            closed: target.closed,
-            solutions,
-            front,
-            timings: result.timings,
-            counts: result.counts,
-            options: &options,
-            atlas: atlas.dir().display().to_string(),
-            retriever: retrievers
-                .for_target(&atlas, target.closed)?
-                .name()
-                .to_string(),
-        })?;
+        print_json(&design.to_json())?;
     } else {
-        print_table(&target, &result, layers.as_deref())?;
+        print_table(&target, &design.result, design.layers.as_deref())?;
     }
     eprintln!("wrote {}", out_dir.display());
     Ok(())
 }
 
-fn json_solution(s: &Solution, class: Option<String>) -> JsonSolution {
-    JsonSolution {
-        mechanism: s.mechanism.to_json_value(),
-        cd: s.cd,
-        od: s.od,
-        cd_normalized: s.cd_normalized,
-        od_normalized: s.od_normalized,
-        joints: s.joints(),
-        atlas_index: s.atlas_index,
-        mirrored: s.mirrored,
-        history: s.history.clone(),
-        min_transmission_deg: s.min_transmission_deg,
-        extent_ratio: s.extent_ratio,
-        min_link_length: s.min_link_length,
-        class,
-        layers: None,
-        layering_verified: None,
-    }
-}
-
-/// The best `wanted` solutions (best first) that have a layering, with it, and how many
-/// were checked. Solutions are layered on their final optimised positions, a batch of one
-/// per thread at a time, stopping once enough are found.
-fn pick_manufacturable(
-    solutions: Vec<Solution>,
-    wanted: usize,
-    options: &LayerOptions,
-) -> (Vec<(Solution, LayerInfo)>, usize) {
-    let batch = rayon::current_num_threads().max(1);
-    let mut kept = Vec::new();
-    let mut checked = 0;
-    let mut rest = solutions.into_iter().peekable();
-    while kept.len() < wanted && rest.peek().is_some() {
-        let chunk: Vec<Solution> = rest.by_ref().take(batch).collect();
-        checked += chunk.len();
-        let layered: Vec<Option<LayerInfo>> = chunk
-            .par_iter()
-            .map(|solution| {
-                let layering = layer_assignment(&solution.mechanism, options).ok()?;
-                if options.max_layers.is_some_and(|max| layering.layers > max) {
-                    return None;
-                }
-                let verified = verify(&solution.mechanism, &layering, options.steps).is_empty();
-                Some(LayerInfo { layering, verified })
-            })
-            .collect();
-        for (solution, info) in chunk.into_iter().zip(layered) {
-            if let Some(info) = info
-                && kept.len() < wanted
-            {
-                kept.push((solution, info));
-            }
-        }
-    }
-    (kept, checked)
-}
-
-/// Synthesis options as (name, value) rows, sorted by name; nested ones (the BFGS
-/// settings) as `bfgs.name`.
-pub fn options_settings(options: &SynthesisOptions) -> Vec<(String, String)> {
-    fn flatten(prefix: &str, value: &serde_json::Value, out: &mut Vec<(String, String)>) {
-        match value {
-            serde_json::Value::Object(map) => {
-                for (key, value) in map {
-                    let name = if prefix.is_empty() {
-                        key.clone()
-                    } else {
-                        format!("{prefix}.{key}")
-                    };
-                    flatten(&name, value, out);
-                }
-            }
-            serde_json::Value::Null => out.push((prefix.to_string(), "none".into())),
-            serde_json::Value::String(text) => out.push((prefix.to_string(), text.clone())),
-            other => out.push((prefix.to_string(), other.to_string())),
-        }
-    }
-    let mut out = Vec::new();
-    if let Ok(value) = serde_json::to_value(options) {
-        flatten("", &value, &mut out);
-    }
-    out
-}
-
-/// The report of a synthesis run, in the target's own units.
-fn synthesis_report(
-    target: &Target,
-    result: &SynthesisResult,
-    layers: Option<&[LayerInfo]>,
-    settings: Vec<(String, String)>,
-    layer_seconds: Option<f64>,
-) -> linksmith_viz::SynthesisReport {
-    let to_user = &target.to_user;
-    let registered_target = closed_loop(to_user.apply_all(&target.points), target.closed);
-    let candidates = result
-        .candidates
-        .iter()
-        .map(|c| linksmith_viz::CandidateView {
-            title: format!(
-                "atlas {}{}",
-                c.atlas_index,
-                if c.mirrored { " (mirrored)" } else { "" }
-            ),
-            subtitle: Some(format!("residual {:.4}", c.residual)),
-            traced: closed_loop(to_user.apply_all(&c.traced), true),
-            registered_target: registered_target.clone(),
-        })
-        .collect();
-    let objective_history = result
-        .solutions
-        .iter()
-        .enumerate()
-        .map(|(rank, s)| {
-            (
-                format!("solution {} (atlas {})", rank + 1, s.atlas_index),
-                s.history.clone(),
-            )
-        })
-        .collect();
-    let overlay = closed_loop(target.raw.clone(), target.closed);
-    let view = |title: String, s: &Solution, layers: Option<usize>| linksmith_viz::SolutionView {
-        title,
-        mechanism: s.mechanism.clone(),
-        angles: s.mechanism.crank_angle_range(),
-        chamfer_distance: s.cd,
-        ordered_distance: s.od,
-        layers,
-        target_overlay: overlay.clone(),
-    };
-    let solutions = result
-        .solutions
-        .iter()
-        .enumerate()
-        .map(|(rank, s)| {
-            view(
-                format!(
-                    "solution {}: {} joints, transmission ≥ {:.1}°, extent {:.2}×",
-                    rank + 1,
-                    s.joints(),
-                    s.min_transmission_deg,
-                    s.extent_ratio
-                ),
-                s,
-                layers.map(|l| l[rank].layering.layers),
-            )
-        })
-        .collect();
-    let front = result
-        .front
-        .iter()
-        .map(|s| {
-            view(
-                format!("best {} ({} joints)", class_name(s.joints()), s.joints()),
-                s,
-                None,
-            )
-        })
-        .collect();
-    let t = result.timings;
-    let mut timings = vec![
-        ("retrieval".to_string(), t.retrieval_s),
-        ("stage 1".to_string(), t.stage1_s),
-        ("stage 2".to_string(), t.stage2_s),
-    ];
-    // The report sums the rows into its total; keep that equal to the pipeline's.
-    let other = t.total_s - t.retrieval_s - t.stage1_s - t.stage2_s;
-    if other > 0.0 {
-        timings.push(("other".to_string(), other));
-    }
-    if let Some(seconds) = layer_seconds {
-        timings.push(("layering".to_string(), seconds));
-    }
-    linksmith_viz::SynthesisReport {
-        title: format!("LinkSmith synthesis: {}", target.name),
-        target_raw: overlay,
-        target_smoothed: closed_loop(to_user.apply_all(&target.smoothed), target.closed),
-        candidates,
-        objective_history,
-        solutions,
-        settings,
-        timings,
-        animation_frames: 0,
-        front,
-    }
-}
-
-/// `points`, with the first point repeated at the end when the curve is closed.
-fn closed_loop(mut points: Vec<[f64; 2]>, closed: bool) -> Vec<[f64; 2]> {
-    if closed && points.len() > 1 && points.first() != points.last() {
-        points.push(points[0]);
-    }
-    points
-}
-
-/// Opens `dir`, or the default atlas (building it on first use).
+/// Opens `dir`, or the default atlas (building it on first use, with progress bars).
 pub fn open_atlas(dir: Option<&Path>, size: usize) -> anyhow::Result<Atlas> {
-    if let Some(dir) = dir {
-        return Atlas::open(dir).with_context(|| format!("cannot open atlas {}", dir.display()));
-    }
-    let dir = linksmith_atlas::default_atlas_dir();
-    if dir.join("manifest.json").exists() {
-        return Atlas::open(&dir)
-            .with_context(|| format!("cannot open the default atlas {}", dir.display()));
-    }
-    eprintln!(
-        "building the default atlas ({size} mechanisms) in {} (once)",
-        dir.display()
-    );
-    // Joint counts from 5: four-joint mechanisms only trace circular arcs (the target rides
-    // on the rocker), and small mechanisms must be there for `--max-joints` queries.
-    let options = linksmith_atlas::GenerateOptions {
-        count: size,
-        joints: 5..=20,
-        ..Default::default()
-    };
-    let bar = ProgressBar::new(size as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} atlas [{bar:30}] {pos}/{len} mechanisms ({per_sec}, eta {eta})",
-        )
-        .unwrap()
-        .progress_chars("=> "),
-    );
-    let progress = |event: linksmith_atlas::GenerateProgress| {
-        bar.set_position(event.done as u64);
-    };
-    linksmith_atlas::generate(&dir, &options, &progress, cancel_flag())
-        .with_context(|| format!("cannot build the default atlas in {}", dir.display()))?;
-    bar.finish_and_clear();
-    Atlas::open(&dir).with_context(|| format!("cannot open the default atlas {}", dir.display()))
-}
-
-/// Runs synthesis with a progress bar on stderr.
-pub fn run_synthesis(
-    target: &Target,
-    atlas: &Atlas,
-    retrievers: &crate::learned::Retrievers,
-    options: &SynthesisOptions,
-) -> anyhow::Result<SynthesisResult> {
-    let retriever = retrievers.for_target(atlas, target.closed)?;
-    let bar = Mutex::new(None::<ProgressBar>);
-    let progress = |event: Event| {
-        let mut guard = bar.lock().unwrap();
-        match event {
-            Event::Stage { name, total } => {
-                if let Some(old) = guard.take() {
-                    old.finish_and_clear();
-                }
-                let new = ProgressBar::new(total as u64);
-                new.set_style(
-                    ProgressStyle::with_template(
-                        "{spinner} {prefix:<9} [{bar:30}] {pos}/{len} ({elapsed})",
-                    )
-                    .unwrap()
-                    .progress_chars("=> "),
-                );
-                new.set_prefix(name);
-                *guard = Some(new);
-            }
-            Event::Advance(n) => {
-                if let Some(bar) = guard.as_ref() {
-                    bar.inc(n as u64);
-                }
-            }
-        }
-    };
-    let result = synthesize(target, atlas, retriever, options, &progress, cancel_flag());
-    if let Some(bar) = bar.lock().unwrap().take() {
-        bar.finish_and_clear();
-    }
-    Ok(result?)
-}
-
-fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let named = result
-        .solutions
-        .iter()
-        .enumerate()
-        .map(|(rank, s)| (format!("solution-{}", rank + 1), s))
-        .chain(
-            result
-                .front
-                .iter()
-                .map(|s| (format!("front-{}-joints", s.joints()), s)),
-        );
-    for (stem, solution) in named {
-        write_atomic(
-            &dir.join(format!("{stem}.json")),
-            solution.mechanism.to_json_pretty().as_bytes(),
-        )?;
-        let svg = solution_svg(solution, target);
-        write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
-    }
-    Ok(())
-}
-
-/// Mechanism at the start of its range, its traced path and the target overlaid.
-fn solution_svg(solution: &Solution, target: &Target) -> String {
-    let mechanism = &solution.mechanism;
-    let [start, end] = mechanism.crank_angle_range();
-    let angles = CrankAngles::linspace(start, end, 400);
-    let mut paths = Trajectories::default();
-    simulate(
-        &Linkage::new(mechanism),
-        mechanism.positions(),
-        &angles,
-        &mut paths,
-    );
-    let mut overlay = target.raw.clone();
-    if target.closed && !overlay.is_empty() {
-        overlay.push(overlay[0]);
-    }
-    let options = linksmith_viz::DrawOptions {
-        all_paths: false,
-        overlay: Some(overlay),
-        title: Some(format!(
-            "{}: {} joints, CD {:.4}, OD {:.4} (normalised)",
-            target.name,
-            solution.joints(),
-            solution.cd_normalized,
-            solution.od_normalized
-        )),
-        ..Default::default()
-    };
-    linksmith_viz::mechanism_svg(mechanism, &paths, &options)
+    let bars = Bars::default();
+    linksmith_app::atlas::open_or_build_default_atlas(
+        dir,
+        size,
+        &|event| bars.draw(event),
+        cancel_flag(),
+    )
 }
 
 fn print_table(

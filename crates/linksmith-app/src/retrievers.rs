@@ -1,8 +1,9 @@
 //! Choosing the retriever: the exact FFT search or the learned embedding index, and the
-//! model built into the binary.
+//! model built into LinkSmith.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 use linksmith_atlas::Atlas;
@@ -10,12 +11,12 @@ use linksmith_learn::index::{HEADER_FILE, IndexOptions, build_index, default_ind
 use linksmith_learn::{Encoder, IndexSource, LearnedRetriever};
 use linksmith_retrieve::{ExactRetriever, Retriever};
 
-use crate::util::cancel_flag;
+use crate::Progress;
 
 /// The shipped model (trained by `linksmith train` on the default atlas; see
-/// `models/README.md`).
-const BUILTIN_CONFIG: &[u8] = include_bytes!("../models/ghop-default/config.json");
-const BUILTIN_WEIGHTS: &[u8] = include_bytes!("../models/ghop-default/model.safetensors");
+/// `models/README.md` at the workspace root).
+const BUILTIN_CONFIG: &[u8] = include_bytes!("../../../models/ghop-default/config.json");
+const BUILTIN_WEIGHTS: &[u8] = include_bytes!("../../../models/ghop-default/model.safetensors");
 
 /// A loaded model and the fingerprint that names its index.
 pub struct LoadedModel {
@@ -93,8 +94,15 @@ impl Retrievers {
         }
     }
 
-    /// The retriever for a closed or open target.
-    pub fn for_target(&self, atlas: &Atlas, closed: bool) -> anyhow::Result<&dyn Retriever> {
+    /// The retriever for a closed or open target. The learned one is loaded on first use
+    /// (building the default atlas's index if needed, as a stage named "index").
+    pub fn for_target(
+        &self,
+        atlas: &Atlas,
+        closed: bool,
+        progress: &(dyn Fn(Progress) + Sync),
+        cancel: &AtomicBool,
+    ) -> anyhow::Result<&dyn Retriever> {
         let learned = match self.mode {
             Mode::Exact => false,
             Mode::Learned => true,
@@ -106,14 +114,17 @@ impl Retrievers {
         let mut first = false;
         let loaded = self.learned.get_or_init(|| {
             first = true;
-            self.open_learned(atlas).map_err(|e| format!("{e:#}"))
+            self.open_learned(atlas, progress, cancel)
+                .map_err(|e| format!("{e:#}"))
         });
         match (loaded, self.mode) {
             (Ok(retriever), _) => Ok(retriever),
             // `auto` falls back to the exact search (e.g. a custom atlas without an index).
             (Err(message), Mode::Auto) => {
                 if first {
-                    eprintln!("note: using the exact retriever ({message})");
+                    progress(Progress::Note(format!(
+                        "using the exact retriever ({message})"
+                    )));
                 }
                 Ok(&self.exact)
             }
@@ -121,27 +132,29 @@ impl Retrievers {
         }
     }
 
-    fn open_learned(&self, atlas: &Atlas) -> anyhow::Result<LearnedRetriever> {
+    fn open_learned(
+        &self,
+        atlas: &Atlas,
+        progress: &(dyn Fn(Progress) + Sync),
+        cancel: &AtomicBool,
+    ) -> anyhow::Result<LearnedRetriever> {
         let model = load_model(self.model.as_deref())?;
         let dir = self.index.clone().unwrap_or_else(|| {
             default_index_dir(atlas.dir(), &model.fingerprint, IndexSource::default())
         });
         if !dir.join(HEADER_FILE).exists() && self.build_missing_index && self.index.is_none() {
-            eprintln!(
+            progress(Progress::Note(format!(
                 "building the embedding index of the default atlas in {} (once)",
                 dir.display()
-            );
-            let bar = crate::cmd::index::index_bar(atlas.len());
-            build_index(
+            )));
+            build_index_with_progress(
                 atlas,
-                &model.encoder,
-                &model.fingerprint,
+                &model,
                 &dir,
                 IndexOptions::default(),
-                &|done| bar.set_position(done as u64),
-                cancel_flag(),
+                progress,
+                cancel,
             )?;
-            bar.finish_and_clear();
         }
         Ok(LearnedRetriever::open(
             model.encoder,
@@ -150,4 +163,37 @@ impl Retrievers {
             Some(&dir),
         )?)
     }
+}
+
+/// Builds the embedding index of `atlas` in `dir` with `model`, reporting a stage named
+/// "index" (one unit per mechanism).
+pub fn build_index_with_progress(
+    atlas: &Atlas,
+    model: &LoadedModel,
+    dir: &Path,
+    options: IndexOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<()> {
+    progress(Progress::Stage {
+        name: "index".into(),
+        total: atlas.len(),
+    });
+    let reported = std::sync::atomic::AtomicUsize::new(0);
+    let on_done = |done: usize| {
+        let before = reported.swap(done, std::sync::atomic::Ordering::Relaxed);
+        if done > before {
+            progress(Progress::Advance(done - before));
+        }
+    };
+    build_index(
+        atlas,
+        &model.encoder,
+        &model.fingerprint,
+        dir,
+        options,
+        &on_done,
+        cancel,
+    )?;
+    Ok(())
 }

@@ -1,0 +1,60 @@
+//! Which atlas a run uses: a given directory, or the default atlas, built on first use.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context;
+use linksmith_atlas::{Atlas, GenerateOptions};
+
+use crate::Progress;
+
+/// Mechanisms in the default atlas.
+pub const DEFAULT_ATLAS_SIZE: usize = 1_000_000;
+
+/// How the default atlas is generated, with `count` mechanisms: joint counts from 5, since
+/// four-joint mechanisms only trace circular arcs (the target rides on the rocker) and
+/// small mechanisms must be there for `--max-joints` queries and the joints-versus-error
+/// front.
+pub fn default_atlas_options(count: usize) -> GenerateOptions {
+    GenerateOptions {
+        count,
+        joints: 5..=20,
+        ..Default::default()
+    }
+}
+
+/// Opens `dir`, or the default atlas ([`linksmith_atlas::default_atlas_dir`]), building it
+/// with `size` mechanisms if it is not there yet (progress as a stage named "atlas").
+pub fn open_or_build_default_atlas(
+    dir: Option<&Path>,
+    size: usize,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<Atlas> {
+    if let Some(dir) = dir {
+        return Atlas::open(dir).with_context(|| format!("cannot open atlas {}", dir.display()));
+    }
+    let dir = linksmith_atlas::default_atlas_dir();
+    if dir.join("manifest.json").exists() {
+        return Atlas::open(&dir)
+            .with_context(|| format!("cannot open the default atlas {}", dir.display()));
+    }
+    progress(Progress::Note(format!(
+        "building the default atlas ({size} mechanisms) in {} (once)",
+        dir.display()
+    )));
+    progress(Progress::Stage {
+        name: "atlas".into(),
+        total: size,
+    });
+    let reported = std::sync::atomic::AtomicUsize::new(0);
+    let on_event = |event: linksmith_atlas::GenerateProgress| {
+        let before = reported.swap(event.done, std::sync::atomic::Ordering::Relaxed);
+        if event.done > before {
+            progress(Progress::Advance(event.done - before));
+        }
+    };
+    linksmith_atlas::generate(&dir, &default_atlas_options(size), &on_event, cancel)
+        .with_context(|| format!("cannot build the default atlas in {}", dir.display()))?;
+    Atlas::open(&dir).with_context(|| format!("cannot open the default atlas {}", dir.display()))
+}

@@ -1,0 +1,389 @@
+//! The evaluation protocol: synthesis on every curve of a benchmark suite, best of N runs
+//! per curve, per joint limit, with the summary statistics the paper reports.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::Context;
+use linksmith_atlas::Atlas;
+use linksmith_synth::{Solution, SynthesisOptions, Target};
+
+use crate::retrievers::Retrievers;
+use crate::{DesignOptions, Progress, design};
+
+/// One curve of a suite.
+#[derive(Debug, Clone)]
+pub struct SuiteCurve {
+    pub name: String,
+    pub points: Vec<[f64; 2]>,
+    /// `None`: detected from the gap between the ends.
+    pub closed: Option<bool>,
+}
+
+/// A benchmark suite.
+#[derive(Debug, Clone)]
+pub struct Suite {
+    pub name: String,
+    pub curves: Vec<SuiteCurve>,
+    /// Scored normalised by the target's RMS radius (the alphabet, atlas curves) or at the
+    /// curves' own scale (micp8).
+    pub normalised: bool,
+    /// Retrieval skips the atlas's test split (the atlas-test suite).
+    pub exclude_test_split: bool,
+}
+
+/// Loads a suite: a directory of curve files (scored at original scale), an alphabet JSON
+/// (`{"letters": [...], "curves": {...}}`, scored normalised), or `atlas-test` (the first
+/// `atlas_curves` of the atlas's held-out test split, scored normalised). `limit` keeps
+/// only the first curves.
+pub fn load_suite(
+    spec: &str,
+    atlas: &Atlas,
+    atlas_curves: usize,
+    limit: Option<usize>,
+) -> anyhow::Result<Suite> {
+    let mut curves = Vec::new();
+    let (name, normalised, exclude_test_split) = if spec == "atlas-test" {
+        for index in atlas.test_subset(atlas_curves) {
+            let points = atlas
+                .curve(index)
+                .iter()
+                .map(|p| [f64::from(p[0]), f64::from(p[1])])
+                .collect();
+            curves.push(SuiteCurve {
+                name: format!("atlas-{index}"),
+                points,
+                closed: Some(true),
+            });
+        }
+        ("atlas-test".to_string(), true, true)
+    } else {
+        let path = Path::new(spec);
+        if path.is_dir() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+                .with_context(|| format!("cannot list {}", path.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    matches!(
+                        p.extension().and_then(|e| e.to_str()),
+                        Some("csv" | "json" | "svg" | "txt" | "tsv")
+                    )
+                })
+                .collect();
+            files.sort();
+            for file in files {
+                let raw = linksmith_curve::read_curve(&file)?;
+                curves.push(SuiteCurve {
+                    name: file
+                        .file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                    points: raw.points,
+                    closed: None,
+                });
+            }
+            let name = path
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| spec.to_string());
+            (name, false, false)
+        } else {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read suite {}", path.display()))?;
+            let value: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not JSON", path.display()))?;
+            let letters = value["letters"]
+                .as_array()
+                .with_context(|| format!("{}: no \"letters\" list", path.display()))?;
+            for letter in letters {
+                let letter = letter.as_str().context("letters must be strings")?;
+                let points: Vec<[f64; 2]> = serde_json::from_value(value["curves"][letter].clone())
+                    .with_context(|| {
+                        format!("{}: curve {letter} is not a point list", path.display())
+                    })?;
+                curves.push(SuiteCurve {
+                    name: letter.to_string(),
+                    points,
+                    closed: None,
+                });
+            }
+            let name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| spec.to_string());
+            (name, true, false)
+        }
+    };
+    if let Some(limit) = limit {
+        curves.truncate(limit);
+    }
+    anyhow::ensure!(!curves.is_empty(), "suite {spec} has no curves");
+    Ok(Suite {
+        name,
+        curves,
+        normalised,
+        exclude_test_split,
+    })
+}
+
+/// How a suite is evaluated.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// The pipeline's options; `solutions` and `exclude_test_split` are set per suite, and
+    /// `seed` is the first run's (later runs use seed + 1, + 2, ...).
+    pub synthesis: SynthesisOptions,
+    /// Runs per curve; the best (smallest normalised CD) is kept. The paper's protocol: 5.
+    pub runs: usize,
+    /// One sweep over the suite per joint limit (`None`: no limit), smallest first.
+    pub max_joints: Vec<Option<usize>>,
+}
+
+impl EvalOptions {
+    /// Refuses out-of-range options before any work.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.synthesis.validate()?;
+        anyhow::ensure!(self.runs >= 1, "runs must be at least 1");
+        for limit in self.max_joints.iter().flatten() {
+            let options = SynthesisOptions {
+                max_joints: Some(*limit),
+                ..self.synthesis.clone()
+            };
+            options.validate()?;
+        }
+        Ok(())
+    }
+
+    /// The joint limits, sorted, without repeats; `[None]` when none was given.
+    pub fn limits(&self) -> Vec<Option<usize>> {
+        let mut limits = self.max_joints.clone();
+        limits.sort();
+        limits.dedup();
+        if limits.is_empty() {
+            limits.push(None);
+        }
+        limits
+    }
+}
+
+/// The outcome on one curve at one joint limit.
+#[derive(Debug, Clone)]
+pub struct CurveOutcome {
+    pub curve: String,
+    pub max_joints: Option<usize>,
+    pub closed: bool,
+    /// The best run's best solution (`None`: no run found one).
+    pub best: Option<Solution>,
+    /// The best run's front (with the front option).
+    pub front: Vec<Solution>,
+    /// Which retriever the runs used.
+    pub retriever: String,
+    /// Wall-clock seconds for all runs on this curve.
+    pub seconds: f64,
+    /// The target's raw points (for pictures).
+    pub target: Vec<[f64; 2]>,
+    /// Why runs failed, as "run N: message".
+    pub failures: Vec<String>,
+}
+
+impl CurveOutcome {
+    /// `(cd, od)` of the best solution, scaled as the suite is scored.
+    pub fn scores(&self, normalised: bool) -> Option<(f64, f64)> {
+        self.best.as_ref().map(|s| score_of(s, normalised))
+    }
+}
+
+/// `(cd, od)` of a solution, normalised or at the target's scale.
+pub fn score_of(solution: &Solution, normalised: bool) -> (f64, f64) {
+    if normalised {
+        (solution.cd_normalized, solution.od_normalized)
+    } else {
+        (solution.cd, solution.od)
+    }
+}
+
+/// Summary of one sweep (one joint limit) over the suite.
+#[derive(Debug, Clone)]
+pub struct SweepSummary {
+    pub max_joints: Option<usize>,
+    pub curves: usize,
+    pub mean_cd: f64,
+    pub sd_cd: f64,
+    pub mean_od: f64,
+    pub sd_od: f64,
+    pub median_seconds: f64,
+    pub failed: usize,
+}
+
+/// Summary statistics of the outcomes of one sweep.
+pub fn summarize(
+    outcomes: &[CurveOutcome],
+    max_joints: Option<usize>,
+    normalised: bool,
+) -> SweepSummary {
+    let scored: Vec<(f64, f64, f64)> = outcomes
+        .iter()
+        .filter_map(|o| o.scores(normalised).map(|(cd, od)| (cd, od, o.seconds)))
+        .collect();
+    let cds: Vec<f64> = scored.iter().map(|s| s.0).collect();
+    let ods: Vec<f64> = scored.iter().map(|s| s.1).collect();
+    let mut seconds: Vec<f64> = scored.iter().map(|s| s.2).collect();
+    let (mean_cd, sd_cd) = mean_sd(&cds);
+    let (mean_od, sd_od) = mean_sd(&ods);
+    SweepSummary {
+        max_joints,
+        curves: cds.len(),
+        mean_cd,
+        sd_cd,
+        mean_od,
+        sd_od,
+        median_seconds: median(&mut seconds),
+        failed: outcomes.len() - scored.len(),
+    }
+}
+
+/// What [`evaluate`] reports as soon as it is known (a front end prints a line for each).
+#[derive(Debug, Clone, Copy)]
+pub enum EvalEvent<'a> {
+    /// One curve at one joint limit is done.
+    Curve(&'a CurveOutcome),
+    /// Every curve at one joint limit is done.
+    Sweep(&'a SweepSummary),
+}
+
+/// Evaluates `suite`: every joint limit, every curve, best of `runs`. `on_event` receives
+/// each curve's outcome and each sweep's summary as soon as they are known; both are also
+/// returned, per limit. Progress: a stage "suite" with one unit per curve and limit.
+pub fn evaluate(
+    suite: &Suite,
+    atlas: &Atlas,
+    retrievers: &Retrievers,
+    options: &EvalOptions,
+    on_event: &mut dyn FnMut(EvalEvent<'_>) -> anyhow::Result<()>,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<Vec<(SweepSummary, Vec<CurveOutcome>)>> {
+    options.validate()?;
+    let mut synthesis = options.synthesis.clone();
+    synthesis.solutions = 1;
+    synthesis.exclude_test_split = suite.exclude_test_split;
+    let limits = options.limits();
+    progress(Progress::Stage {
+        name: "suite".into(),
+        total: limits.len() * suite.curves.len(),
+    });
+    // Per-run stages would flood a caller's display: only notes pass through.
+    let notes = |event: Progress| {
+        if matches!(event, Progress::Note(_)) {
+            progress(event);
+        }
+    };
+    let mut sweeps = Vec::new();
+    for limit in limits {
+        synthesis.max_joints = limit;
+        let mut outcomes = Vec::new();
+        for curve in &suite.curves {
+            let started = Instant::now();
+            let target = Target::new(&curve.name, curve.points.clone(), curve.closed, 7)?;
+            let mut outcome = CurveOutcome {
+                curve: curve.name.clone(),
+                max_joints: limit,
+                closed: target.closed,
+                best: None,
+                front: Vec::new(),
+                retriever: String::new(),
+                seconds: 0.0,
+                target: target.raw.clone(),
+                failures: Vec::new(),
+            };
+            for run in 0..options.runs {
+                synthesis.seed = options.synthesis.seed + run as u64;
+                let job = DesignOptions {
+                    synthesis: synthesis.clone(),
+                    ..DesignOptions::default()
+                };
+                match design(&target, atlas, retrievers, &job, &notes, cancel) {
+                    Ok(found) => {
+                        outcome.retriever = found.retriever;
+                        let result = found.result;
+                        if let Some(s) = result.solutions.into_iter().next() {
+                            let better = outcome
+                                .best
+                                .as_ref()
+                                .is_none_or(|b| s.cd_normalized < b.cd_normalized);
+                            if better {
+                                outcome.best = Some(s);
+                                outcome.front = result.front;
+                            }
+                        }
+                    }
+                    Err(error) => outcome.failures.push(format!("run {run}: {error:#}")),
+                }
+                if cancel.load(Ordering::Relaxed) {
+                    anyhow::bail!("cancelled");
+                }
+            }
+            outcome.seconds = started.elapsed().as_secs_f64();
+            progress(Progress::Advance(1));
+            on_event(EvalEvent::Curve(&outcome))?;
+            outcomes.push(outcome);
+        }
+        let summary = summarize(&outcomes, limit, suite.normalised);
+        on_event(EvalEvent::Sweep(&summary))?;
+        sweeps.push((summary, outcomes));
+    }
+    Ok(sweeps)
+}
+
+fn mean_sd(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_sd_and_median_match_hand_computed_values() {
+        let (mean, sd) = mean_sd(&[1.0, 2.0, 3.0, 4.0]);
+        assert!((mean - 2.5).abs() < 1e-15);
+        assert!((sd - 1.25f64.sqrt()).abs() < 1e-15);
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median(&mut []).is_nan());
+    }
+
+    #[test]
+    fn limits_are_sorted_and_unique() {
+        let options = EvalOptions {
+            synthesis: SynthesisOptions::default(),
+            runs: 1,
+            max_joints: vec![Some(11), Some(7), Some(11)],
+        };
+        assert_eq!(options.limits(), vec![Some(7), Some(11)]);
+        let none = EvalOptions {
+            max_joints: vec![],
+            ..options
+        };
+        assert_eq!(none.limits(), vec![None]);
+    }
+}

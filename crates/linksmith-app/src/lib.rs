@@ -1,0 +1,32 @@
+//! LinkSmith's library API: the one place the command line, the web server and the Python
+//! package call into the pipeline, so that none of them holds pipeline logic of its own.
+//!
+//! It owns the policies that sit above the algorithm crates:
+//! - [`atlas`]: which atlas a run uses, and building the default one on first use;
+//! - [`retrievers`]: the exact or the learned retriever for a target, the built-in model;
+//! - [`design()`]: target and one validated [`DesignOptions`] in, a [`Design`] out
+//!   (synthesis, then optionally the best buildable solutions with their layerings);
+//! - [`Design::to_json`]: the versioned JSON form (`"schema": 1`) that `synth --json`
+//!   prints;
+//! - [`eval`]: the benchmark protocol (suites, best of N runs, joint-limit sweeps);
+//! - [`report`] and [`outputs`]: the HTML reports and the per-solution files;
+//! - [`Progress`]: the events long work emits; callers draw them (bars, streams, tqdm);
+//! - [`write_atomic`]: the one atomic file writer.
+//!
+//! Cancellation is an `&AtomicBool` everywhere: set it and work stops at the next check
+//! with an error, leaving no partial output.
+
+pub mod atlas;
+mod design;
+pub mod eval;
+mod fs;
+pub mod outputs;
+mod progress;
+pub mod report;
+pub mod retrievers;
+
+pub use design::{
+    Design, DesignOptions, JSON_SCHEMA, LayerInfo, SolutionJson, design, first_buildable,
+};
+pub use fs::write_atomic;
+pub use progress::Progress;

@@ -1,0 +1,84 @@
+//! The files a design job leaves: every solution's mechanism JSON and its picture.
+
+use std::path::Path;
+
+use anyhow::Context;
+use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
+use linksmith_synth::{Solution, SynthesisResult, Target};
+
+use crate::write_atomic;
+
+/// Writes `solution-N.json` / `.svg` for every solution and `front-J-joints.json` / `.svg`
+/// for every front entry into `dir` (created if needed), each atomically.
+pub fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let named = result
+        .solutions
+        .iter()
+        .enumerate()
+        .map(|(rank, s)| (format!("solution-{}", rank + 1), s))
+        .chain(
+            result
+                .front
+                .iter()
+                .map(|s| (format!("front-{}-joints", s.joints()), s)),
+        );
+    for (stem, solution) in named {
+        write_atomic(
+            &dir.join(format!("{stem}.json")),
+            solution.mechanism.to_json_pretty().as_bytes(),
+        )?;
+        let svg = solution_svg(solution, target);
+        write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Mechanism at the start of its range, its traced path and the target overlaid.
+pub fn solution_svg(solution: &Solution, target: &Target) -> String {
+    let mechanism = &solution.mechanism;
+    let [start, end] = mechanism.crank_angle_range();
+    let angles = CrankAngles::linspace(start, end, 400);
+    let mut paths = Trajectories::default();
+    simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    );
+    let mut overlay = target.raw.clone();
+    if target.closed && !overlay.is_empty() {
+        overlay.push(overlay[0]);
+    }
+    let options = linksmith_viz::DrawOptions {
+        all_paths: false,
+        overlay: Some(overlay),
+        title: Some(format!(
+            "{}: {} joints, CD {:.4}, OD {:.4} (normalised)",
+            target.name,
+            solution.joints(),
+            solution.cd_normalized,
+            solution.od_normalized
+        )),
+        ..Default::default()
+    };
+    linksmith_viz::mechanism_svg(mechanism, &paths, &options)
+}
+
+/// The path of the mechanism's traced joint at `steps` angles of its crank range, up to
+/// where it stops assembling (none of a returned solution's).
+pub fn traced_path(mechanism: &linksmith_mech::Mechanism, steps: usize) -> Vec<[f64; 2]> {
+    let [start, end] = mechanism.crank_angle_range();
+    let angles = CrankAngles::linspace(start, end, steps);
+    let mut paths = Trajectories::default();
+    let assembly = simulate(
+        &Linkage::new(mechanism),
+        mechanism.positions(),
+        &angles,
+        &mut paths,
+    );
+    let assembled = assembly.lock().map_or(steps, |lock| lock.index);
+    let mut points = paths.points(mechanism.target());
+    points.truncate(assembled.max(1));
+    points
+}

@@ -1,0 +1,73 @@
+//! Draws the library's progress events on stderr: one indicatif bar per stage, notes as
+//! lines.
+
+use std::sync::Mutex;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use linksmith_app::Progress;
+
+/// The bars of one command; dropping it clears the last bar.
+#[derive(Default)]
+pub struct Bars {
+    current: Mutex<Option<ProgressBar>>,
+}
+
+impl Bars {
+    /// Draws one event.
+    pub fn draw(&self, event: Progress) {
+        let mut current = self.current.lock().unwrap_or_else(|e| e.into_inner());
+        match event {
+            Progress::Stage { name, total } => {
+                if let Some(old) = current.take() {
+                    old.finish_and_clear();
+                }
+                let bar = ProgressBar::new(total as u64);
+                bar.set_style(
+                    ProgressStyle::with_template(
+                        "{spinner} {prefix:<9} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})",
+                    )
+                    .expect("the bar template is valid")
+                    .progress_chars("=> "),
+                );
+                bar.set_prefix(name);
+                *current = Some(bar);
+            }
+            Progress::Advance(n) => {
+                if let Some(bar) = current.as_ref() {
+                    bar.inc(n as u64);
+                }
+            }
+            Progress::Note(message) => match current.as_ref() {
+                Some(bar) => bar.suspend(|| eprintln!("note: {message}")),
+                None => eprintln!("note: {message}"),
+            },
+        }
+    }
+
+    /// Runs `f` (which prints) with the bar hidden, so lines and bar do not mix.
+    pub fn suspend<R>(&self, f: impl FnOnce() -> R) -> R {
+        let current = self.current.lock().unwrap_or_else(|e| e.into_inner());
+        match current.as_ref() {
+            Some(bar) => bar.suspend(f),
+            None => f(),
+        }
+    }
+
+    /// Clears the bar of the last stage.
+    pub fn finish(&self) {
+        if let Some(bar) = self
+            .current
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take()
+        {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+impl Drop for Bars {
+    fn drop(&mut self) {
+        self.finish();
+    }
+}
