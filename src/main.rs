@@ -51,6 +51,13 @@ enum Command {
     Index(cmd::index::Args),
     /// Run a benchmark and print its figures (JSON lines with --json).
     Bench(bench::Args),
+    /// Print a shell completion script: `linksmith completions bash > ~/.local/share/bash-completion/completions/linksmith`.
+    Completions {
+        /// bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff): `linksmith man > linksmith.1`.
+    Man,
 }
 
 fn main() {
@@ -76,6 +83,8 @@ fn main() {
         Command::Train(args) => cmd::train::run(args),
         Command::Index(args) => cmd::index::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Completions { shell } => cmd::docs::completions::<Cli>(shell),
+        Command::Man => cmd::docs::man::<Cli>(),
     };
     if let Err(error) = result {
         if error.chain().any(|cause| cause.is::<util::ClosedPipe>()) {

@@ -31,6 +31,8 @@ fn a_closed_pipe_is_not_an_error() {
         vec!["layers", &example("fourbar.json")[..]],
         vec!["simulate", &example("jansen.json")[..], "--steps", "2000"],
         vec!["curve", "info", &example("heart.csv")[..]],
+        vec!["man"],
+        vec!["completions", "bash"],
     ] {
         let output = with_closed_pipe(&args);
         let stderr = String::from_utf8_lossy(&output.stderr);
@@ -87,4 +89,23 @@ fn huge_sizes_are_refused_with_their_range() {
             "{args:?}: {stderr}"
         );
     }
+}
+
+#[test]
+fn completions_and_the_manual_page_are_generated() {
+    for (args, expected) in [
+        (vec!["completions", "bash"], "_linksmith()"),
+        (vec!["completions", "zsh"], "#compdef linksmith"),
+        (vec!["completions", "fish"], "complete -c linksmith"),
+        (vec!["man"], ".TH linksmith 1"),
+    ] {
+        let output = linksmith(&args);
+        assert!(output.status.success(), "{args:?}");
+        let text = String::from_utf8_lossy(&output.stdout);
+        assert!(text.contains(expected), "{args:?}: {}", &text[..text.len().min(200)]);
+        // Every subcommand is in it.
+        assert!(text.contains("synth") && text.contains("layers"), "{args:?}");
+    }
+    let bad = linksmith(&["completions", "tcsh"]);
+    assert_eq!(bad.status.code(), Some(2));
 }

@@ -5,6 +5,7 @@ pub mod atlas;
 pub mod build;
 pub mod compare;
 pub mod curve;
+pub mod docs;
 pub mod eval;
 pub mod index;
 pub mod layers;

@@ -54,11 +54,11 @@ pub fn solution_svg(solution: &Solution, target: &Target) -> String {
         all_paths: false,
         overlay: Some(overlay),
         title: Some(format!(
-            "{}: {} joints, CD {:.4}, OD {:.4} (normalised)",
+            "{}: {} joints, CD {}, OD {}",
             target.name,
             solution.joints(),
-            solution.cd_normalized,
-            solution.od_normalized
+            linksmith_viz::significant(solution.cd),
+            linksmith_viz::significant(solution.od),
         )),
         ..Default::default()
     };

@@ -151,6 +151,11 @@ pub fn synthesis_report(
         target_raw: overlay,
         target_smoothed: closed_loop(to_user.apply_all(&target.smoothed), target.closed),
         candidates,
+        retrieved: result.counts.retrieved,
+        ranking: format!(
+            "by the Chamfer distance (point to polyline) plus {} x the ordered distance / 2 pi, both normalised",
+            design.options.synthesis.od_weight
+        ),
         objective_history,
         solutions,
         settings,

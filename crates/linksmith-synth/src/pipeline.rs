@@ -364,6 +364,8 @@ impl Rejections {
     fn advice(&self, limits: &Limits) -> String {
         let mut hints = Vec::new();
         if let Some(deg) = self.best_refused_transmission_deg {
+            // Rounded down, so that a figure just below the limit never reads as the limit.
+            let deg = (deg * 10.0).floor() / 10.0;
             hints.push(format!(
                 "the best refused candidate keeps its dyads {deg:.1} degrees from collinear \
                  (--min-transmission is {})",
@@ -371,6 +373,8 @@ impl Rejections {
             ));
         }
         if let (Some(ratio), Some(limit)) = (self.least_refused_extent_ratio, limits.max_extent) {
+            // Rounded up, so that a figure just above the limit never reads as the limit.
+            let ratio = (ratio * 10.0).ceil() / 10.0;
             hints.push(format!(
                 "the most compact refused candidate spans {ratio:.1}x the target's box \
                  (--max-extent is {limit})"

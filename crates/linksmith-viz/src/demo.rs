@@ -218,6 +218,8 @@ pub fn synthesis_report() -> SynthesisReport {
         target_raw: raw,
         target_smoothed: smoothed,
         candidates,
+        retrieved: 1500,
+        ranking: "by Chamfer distance plus 5 x ordered distance".to_string(),
         objective_history,
         solutions,
         settings: settings

@@ -48,7 +48,7 @@ pub(crate) fn escape(text: &str) -> String {
 
 /// A value with about four significant digits, in scientific notation when very small or
 /// large (for tables and tick labels).
-pub(crate) fn significant(v: f64) -> String {
+pub fn significant(v: f64) -> String {
     if !v.is_finite() {
         return if v.is_nan() {
             "n/a".to_string()

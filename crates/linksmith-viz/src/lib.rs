@@ -41,6 +41,7 @@ pub use animate::{
     AnimationOptions, animated_svg, animation_angles, animation_paths, frame_svg, simulate_frames,
 };
 pub use error::{Error, Result};
+pub use fmt::significant;
 pub use plot::{CurveStyle, GridCell, GridOptions, LinePlotOptions, curve_grid, line_plot};
 pub use raster::{GifOptions, MAX_SIDE, animated_gif, render_png};
 pub use report::{

@@ -27,8 +27,13 @@ pub struct SynthesisReport {
     pub target_raw: Vec<[f64; 2]>,
     /// The target after resampling and smoothing (what synthesis matched).
     pub target_smoothed: Vec<[f64; 2]>,
-    /// The retrieved candidates, best first.
+    /// The best retrieved candidates, best first (a few of them).
     pub candidates: Vec<CandidateView>,
+    /// How many candidates retrieval returned in all (0: as many as shown).
+    pub retrieved: usize,
+    /// How the solutions are ordered, completing "best first ..." (e.g. "by Chamfer
+    /// distance plus 5 x ordered distance"); empty: not said.
+    pub ranking: String,
     /// The objective per BFGS iteration, one series per finalist (label, values).
     pub objective_history: Vec<(String, Vec<f64>)>,
     /// The final solutions, best first.
@@ -288,11 +293,22 @@ pub fn render_synthesis_report(report: &SynthesisReport) -> String {
         &report.title
     };
     let total: f64 = report.timings.iter().map(|(_, s)| s.max(0.0)).sum();
-    let mut meta = format!(
-        "{} candidates retrieved, {} solutions",
-        report.candidates.len(),
-        report.solutions.len()
-    );
+    let retrieved = report.retrieved.max(report.candidates.len());
+    let mut meta = if retrieved > report.candidates.len() {
+        format!(
+            "{retrieved} candidates retrieved (the best {} shown), {} solutions",
+            report.candidates.len(),
+            report.solutions.len()
+        )
+    } else {
+        format!(
+            "{retrieved} candidates retrieved, {} solutions",
+            report.solutions.len()
+        )
+    };
+    if !report.ranking.is_empty() && !report.solutions.is_empty() {
+        let _ = write!(meta, " (best first {})", report.ranking);
+    }
     if total > 0.0 {
         let _ = write!(meta, ", {} in all", seconds(total));
     }
@@ -767,6 +783,19 @@ mod tests {
             .filter(|n| n.attribute("class") == Some("series"))
             .count();
         assert_eq!(series, report.objective_history.len());
+    }
+
+    #[test]
+    fn the_header_counts_every_retrieved_candidate_and_says_how_solutions_are_ranked() {
+        let report = demo_synthesis_report();
+        let html = render_synthesis_report(&report);
+        let shown = report.candidates.len();
+        assert!(
+            html.contains(&format!("1500 candidates retrieved (the best {shown} shown)")),
+            "{}",
+            &html[..html.len().min(2000)]
+        );
+        assert!(html.contains("best first by Chamfer distance plus 5 x ordered distance"));
     }
 
     #[test]

@@ -166,20 +166,6 @@ pub fn mechanism_svg(mechanism: &Mechanism, paths: &Trajectories, options: &Draw
                 .set("stroke-opacity", if is_target { 1.0 } else { 0.6 }),
         );
     }
-    if let Some(overlay) = &options.overlay {
-        let data = polyline(&mut overlay.iter().copied());
-        path_group = path_group.add(
-            Path::new()
-                .set("d", data)
-                .set("class", "overlay")
-                .set("stroke", OVERLAY_COLOUR)
-                .set("stroke-width", stroke * 1.2)
-                .set(
-                    "stroke-dasharray",
-                    format!("{} {}", stroke * 4.0, stroke * 3.0),
-                ),
-        );
-    }
     document = document.add(path_group);
 
     let crank = mechanism.crank();
@@ -256,6 +242,22 @@ pub fn mechanism_svg(mechanism: &Mechanism, paths: &Trajectories, options: &Draw
         }
     }
     document = document.add(joints);
+    // The target goes on top, dashed, so that a traced path lying on it cannot hide it.
+    if let Some(overlay) = &options.overlay {
+        let data = polyline(&mut overlay.iter().copied());
+        document = document.add(
+            Path::new()
+                .set("d", data)
+                .set("class", "overlay")
+                .set("fill", "none")
+                .set("stroke", OVERLAY_COLOUR)
+                .set("stroke-width", stroke * 1.2)
+                .set(
+                    "stroke-dasharray",
+                    format!("{} {}", stroke * 4.0, stroke * 3.0),
+                ),
+        );
+    }
     if let Some(title) = &options.title {
         document = document.add(
             Text::new(title.clone())
@@ -310,5 +312,40 @@ mod tests {
         assert_eq!(count("ground"), 2);
         assert_eq!(count("target-path"), 1);
         assert_eq!(count("joint-path"), 1);
+    }
+
+    #[test]
+    fn the_target_overlay_is_drawn_last_so_nothing_hides_it() {
+        let mechanism = Mechanism::from_json_str(
+            r#"{"positions": [[0,0],[0,1],[3,0],[3,2]], "ground": [true,false,true,false],
+                "edges": [[0,1],[1,3],[2,3]], "crank": [0,1], "target": 3}"#,
+            "t",
+        )
+        .unwrap();
+        let mut paths = Trajectories::default();
+        let angles = CrankAngles::linspace(0.0, 1.0, 50);
+        simulate(
+            &Linkage::new(&mechanism),
+            mechanism.positions(),
+            &angles,
+            &mut paths,
+        );
+        let options = DrawOptions {
+            overlay: Some(paths.points(3)),
+            ..DrawOptions::default()
+        };
+        let text = mechanism_svg(&mechanism, &paths, &options);
+        let xml = roxmltree::Document::parse(&text).unwrap();
+        let order: Vec<&str> = xml
+            .descendants()
+            .filter_map(|n| n.attribute("class"))
+            .filter(|c| ["target-path", "links", "joints", "overlay"].contains(c))
+            .collect();
+        assert_eq!(order, ["target-path", "links", "joints", "overlay"]);
+        let overlay = xml
+            .descendants()
+            .find(|n| n.attribute("class") == Some("overlay"))
+            .unwrap();
+        assert!(overlay.attribute("stroke-dasharray").is_some());
     }
 }
