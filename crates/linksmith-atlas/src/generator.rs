@@ -28,8 +28,8 @@ use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 use linksmith_mech::{Mechanism, MechanismJson};
 
 use crate::format::{CURVE_POINTS, MAX_JOINTS};
-use crate::generate::GenerateOptions;
 use crate::manifest::JointStatistics;
+use crate::options::GenerateOptions;
 use crate::shape::ShapeWorkspace;
 use crate::topology::{Topology, random_topology};
 

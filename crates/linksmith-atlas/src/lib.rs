@@ -36,6 +36,7 @@ mod generate;
 mod generator;
 mod import;
 pub mod manifest;
+mod options;
 mod shape;
 mod split;
 mod topology;
@@ -44,12 +45,11 @@ use std::path::PathBuf;
 
 pub use atlas::{Atlas, OpenOptions};
 pub use error::{Error, Result};
-pub use generate::{
-    GenerateOptions, GenerateProgress, GenerateSummary, SHARDS_DIR, STATE_FILE, generate,
-};
+pub use generate::{GenerateProgress, GenerateSummary, SHARDS_DIR, STATE_FILE, generate};
 pub use generator::{CHUNK_SIZE, CRANK_PIVOT, CRANK_TIP, FULL_STEPS, GENERATOR_REVISION};
 pub use import::{IMPORT_SHARD_SIZE, ImportSummary, import_links};
 pub use manifest::{FORMAT_VERSION, JointStatistics, Manifest, Statistics};
+pub use options::GenerateOptions;
 pub use shape::CurveFrame;
 pub use split::{Split, split_of};
 

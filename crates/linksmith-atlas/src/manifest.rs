@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::generate::GenerateOptions;
+use crate::options::GenerateOptions;
 
 /// Version of the on-disk format this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;

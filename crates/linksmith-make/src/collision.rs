@@ -23,8 +23,8 @@ use crate::geometry::{
     Point, distance_point_polygon, distance_point_segment, distance_polygon_polygon,
     distance_segment_segment, point_crosses_moving_segment,
 };
-use crate::layering::LayerOptions;
 use crate::motion::{Motion, median_link_length};
+use crate::options::LayerOptions;
 use crate::plates::{Part, PartKind, bars, parts};
 
 /// Segments closer than this fraction of the median link length count as intersecting

@@ -43,6 +43,7 @@ mod greedy;
 mod layering;
 mod milp;
 mod motion;
+mod options;
 pub mod plates;
 mod problem;
 mod tabu;
@@ -54,10 +55,10 @@ pub use collision::{
 };
 pub use error::{Error, Result};
 pub use layering::{
-    DEFAULT_CLEARANCE_FRACTION, LayerOptions, Layering, PinSpan, first_manufacturable,
-    layer_assignment, layer_assignment_for, pin_spans,
+    Layering, PinSpan, first_manufacturable, layer_assignment, layer_assignment_for, pin_spans,
 };
 pub use milp::BACKEND;
 pub use motion::{Motion, median_link_length};
+pub use options::{DEFAULT_CLEARANCE_FRACTION, LayerOptions};
 pub use plates::{Part, PartKind};
 pub use verify::{VERIFY_TOLERANCE_FRACTION, verify, verify_with_tolerance};
