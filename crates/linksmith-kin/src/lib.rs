@@ -48,6 +48,7 @@
 mod batch;
 pub mod certify;
 mod linkage;
+#[cfg(feature = "test-support")]
 pub mod random;
 mod solver;
 
