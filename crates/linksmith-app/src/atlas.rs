@@ -54,7 +54,19 @@ pub fn open_or_build_default_atlas(
             progress(Progress::Advance(event.done - before));
         }
     };
-    linksmith_atlas::generate(&dir, &default_atlas_options(size), &on_event, cancel)
-        .with_context(|| format!("cannot build the default atlas in {}", dir.display()))?;
+    match linksmith_atlas::generate(&dir, &default_atlas_options(size), &on_event, cancel) {
+        Ok(_) => {}
+        // Another process built it while this one waited for the directory's lock.
+        Err(linksmith_atlas::Error::OutputExists { .. }) if dir.join("manifest.json").exists() => {
+            progress(Progress::Note(format!(
+                "the default atlas in {} was built by another run meanwhile",
+                dir.display()
+            )));
+        }
+        Err(error) => {
+            return Err(error)
+                .with_context(|| format!("cannot build the default atlas in {}", dir.display()));
+        }
+    }
     Atlas::open(&dir).with_context(|| format!("cannot open the default atlas {}", dir.display()))
 }

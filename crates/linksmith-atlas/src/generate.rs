@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::format::{self, FIELDS, HEADER_BYTES, MAX_JOINTS, npy_header};
 use crate::generator::{CHUNK_SIZE, ChunkOutput, Plan, Record, Worker};
+use crate::lock::DirLock;
 use crate::manifest::{
     FORMAT_NAME, FORMAT_VERSION, FileEntry, JointStatistics, MANIFEST_FILE, Manifest, ShardEntry,
     Source, SplitRule, Statistics,
@@ -123,6 +124,10 @@ type HashSet64 = HashSet<u64, BuildHasherDefault<PassThrough>>;
 /// Generates an atlas of `options.count` mechanisms into `dir` (created if needed; it must
 /// be empty, or hold an interrupted generation with the same options, which is resumed).
 ///
+/// Holds the directory's lock ([`crate::DirLock`]) throughout: a second generation of the same
+/// directory, in this process or another, waits for the first, then finds its complete atlas
+/// ([`Error::OutputExists`]) or resumes what it left.
+///
 /// Runs on the current rayon pool. `progress` is called after every window of chunks from
 /// the calling thread; `cancel` is polled between windows: when set, the shard being
 /// written is discarded and [`Error::Cancelled`] returned (the run can be resumed).
@@ -133,6 +138,8 @@ pub fn generate(
     cancel: &AtomicBool,
 ) -> Result<GenerateSummary> {
     options.validate()?;
+    // Another generation of this directory finishes (or stops) first.
+    let _lock = DirLock::acquire(dir, &|_| {})?;
     let start = Instant::now();
     let state_path = dir.join(STATE_FILE);
     let shards_dir = dir.join(SHARDS_DIR);

@@ -221,3 +221,28 @@ fn four_bars_only_run_out_of_distinct_curves_with_a_clear_error() {
     generate(dir.path(), &small, &|_| {}, &AtomicBool::new(false)).unwrap();
     assert_eq!(Atlas::open(dir.path()).unwrap().len(), 300);
 }
+
+/// Regression: four generations of one directory at once left a manifest beside truncated
+/// shards. With the directory lock one builds, the others wait and find its atlas complete.
+#[test]
+fn concurrent_generations_of_one_directory_do_not_interleave() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path().join("shared");
+    let opts = options(600);
+    let outcomes: Vec<Result<_, Error>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..4)
+            .map(|_| scope.spawn(|| generate(&dir, &opts, &|_| {}, &AtomicBool::new(false))))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let built = outcomes.iter().filter(|o| o.is_ok()).count();
+    assert_eq!(built, 1, "{outcomes:?}");
+    for outcome in &outcomes {
+        if let Err(error) = outcome {
+            assert!(matches!(error, Error::OutputExists { .. }), "{error}");
+        }
+    }
+    let atlas = Atlas::open(&dir).unwrap();
+    assert_eq!(atlas.len(), 600);
+    atlas.verify().unwrap();
+}
