@@ -4,7 +4,7 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
-use linksmith_atlas::{Atlas, GenerateOptions};
+use linksmith_atlas::{Atlas, GenerateOptions, OpenOptions};
 
 use crate::Progress;
 
@@ -25,6 +25,10 @@ pub fn default_atlas_options(count: usize) -> GenerateOptions {
 
 /// Opens `dir`, or the default atlas ([`linksmith_atlas::default_atlas_dir`]), building it
 /// with `size` mechanisms if it is not there yet (progress as a stage named "atlas").
+///
+/// Every shard file's checksum is verified on opening (about a second for the default
+/// atlas of a million mechanisms, warm): a damaged atlas is an error naming the file, never
+/// a panic in the middle of synthesis or, worse, different solutions.
 pub fn open_or_build_default_atlas(
     dir: Option<&Path>,
     size: usize,
@@ -32,11 +36,11 @@ pub fn open_or_build_default_atlas(
     cancel: &AtomicBool,
 ) -> anyhow::Result<Atlas> {
     if let Some(dir) = dir {
-        return Atlas::open(dir).with_context(|| format!("cannot open atlas {}", dir.display()));
+        return open_verified(dir).with_context(|| format!("cannot open atlas {}", dir.display()));
     }
     let dir = linksmith_atlas::default_atlas_dir();
     if dir.join("manifest.json").exists() {
-        return Atlas::open(&dir)
+        return open_verified(&dir)
             .with_context(|| format!("cannot open the default atlas {}", dir.display()));
     }
     progress(Progress::Note(format!(
@@ -68,5 +72,15 @@ pub fn open_or_build_default_atlas(
                 .with_context(|| format!("cannot build the default atlas in {}", dir.display()));
         }
     }
-    Atlas::open(&dir).with_context(|| format!("cannot open the default atlas {}", dir.display()))
+    open_verified(&dir).with_context(|| format!("cannot open the default atlas {}", dir.display()))
+}
+
+/// Opens an atlas with every shard file's checksum checked.
+fn open_verified(dir: &Path) -> linksmith_atlas::Result<Atlas> {
+    Atlas::open_with(
+        dir,
+        OpenOptions {
+            verify_checksums: true,
+        },
+    )
 }

@@ -194,3 +194,41 @@ fn a_cancelled_job_stops_with_an_error() {
     );
     assert!(result.is_err());
 }
+
+/// Regression: a flipped byte in a shard made synthesis panic or silently return other
+/// solutions; the facade verifies checksums when it opens an atlas.
+#[test]
+fn a_damaged_atlas_is_refused_with_the_file_named() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path().join("atlas");
+    let options = GenerateOptions {
+        count: 300,
+        seed: 3,
+        joints: 5..=7,
+        ..Default::default()
+    };
+    generate(&dir, &options, &|_| {}, &AtomicBool::new(false)).unwrap();
+    let quiet = |_: Progress| {};
+    let cancel = AtomicBool::new(false);
+    linksmith_app::atlas::open_or_build_default_atlas(Some(&dir), 0, &quiet, &cancel).unwrap();
+    let shard = std::fs::read_dir(dir.join("shards"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    for file in ["positions.npy", "joints.npy"] {
+        let path = shard.join(file);
+        let original = std::fs::read(&path).unwrap();
+        let mut damaged = original.clone();
+        let last = damaged.len() - 1;
+        damaged[last] ^= 0x40;
+        std::fs::write(&path, &damaged).unwrap();
+        let error =
+            linksmith_app::atlas::open_or_build_default_atlas(Some(&dir), 0, &quiet, &cancel)
+                .unwrap_err();
+        let text = format!("{error:#}");
+        assert!(text.contains(file), "{text}");
+        std::fs::write(&path, &original).unwrap();
+    }
+}
