@@ -791,7 +791,9 @@ mod tests {
         let html = render_synthesis_report(&report);
         let shown = report.candidates.len();
         assert!(
-            html.contains(&format!("1500 candidates retrieved (the best {shown} shown)")),
+            html.contains(&format!(
+                "1500 candidates retrieved (the best {shown} shown)"
+            )),
             "{}",
             &html[..html.len().min(2000)]
         );

@@ -280,8 +280,8 @@ mod tests {
     use super::*;
     use linksmith_kin::{CrankAngles, Linkage, simulate};
 
-    #[test]
-    fn svg_is_well_formed_and_complete() {
+    /// A four-bar and its paths over one radian of crank.
+    fn fourbar() -> (Mechanism, Trajectories) {
         let mechanism = Mechanism::from_json_str(
             r#"{"positions": [[0,0],[0,1],[3,0],[3,2]], "ground": [true,false,true,false],
                 "edges": [[0,1],[1,3],[2,3]], "crank": [0,1], "target": 3}"#,
@@ -296,6 +296,12 @@ mod tests {
             &angles,
             &mut paths,
         );
+        (mechanism, paths)
+    }
+
+    #[test]
+    fn svg_is_well_formed_and_complete() {
+        let (mechanism, paths) = fourbar();
         let text = mechanism_svg(&mechanism, &paths, &DrawOptions::default());
         let xml = roxmltree::Document::parse(&text).unwrap();
         let count = |class: &str| {
@@ -316,20 +322,7 @@ mod tests {
 
     #[test]
     fn the_target_overlay_is_drawn_last_so_nothing_hides_it() {
-        let mechanism = Mechanism::from_json_str(
-            r#"{"positions": [[0,0],[0,1],[3,0],[3,2]], "ground": [true,false,true,false],
-                "edges": [[0,1],[1,3],[2,3]], "crank": [0,1], "target": 3}"#,
-            "t",
-        )
-        .unwrap();
-        let mut paths = Trajectories::default();
-        let angles = CrankAngles::linspace(0.0, 1.0, 50);
-        simulate(
-            &Linkage::new(&mechanism),
-            mechanism.positions(),
-            &angles,
-            &mut paths,
-        );
+        let (mechanism, paths) = fourbar();
         let options = DrawOptions {
             overlay: Some(paths.points(3)),
             ..DrawOptions::default()
