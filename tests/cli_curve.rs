@@ -229,3 +229,41 @@ fn bench_metrics_quick_prints_records() {
             .any(|r| r["metric"] == "ordered_distance_per_s" && r["method"] == "fft")
     );
 }
+
+/// An SVG drawing sized in mm: the element picked by id, its group transform applied,
+/// coordinates and units in mm.
+#[test]
+fn curve_info_reads_an_svg_element_by_id_in_the_documents_units() {
+    let file = path("drawing-mm.svg");
+    let out = linksmith(&["curve", "info", &file, "--path-id", "target", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["units"], "mm");
+    assert_eq!(info["closed"], true);
+    // The ellipse: centre (100, 50) user units, radii 40 x 20, at 0.5 mm per user unit: x
+    // 30..70 mm; y points up, so y -35..-15 mm.
+    let (min, max) = (&info["bounding_box"]["min"], &info["bounding_box"]["max"]);
+    for (value, expected) in [
+        (min[0].as_f64().unwrap(), 30.0),
+        (max[0].as_f64().unwrap(), 70.0),
+        (min[1].as_f64().unwrap(), -35.0),
+        (max[1].as_f64().unwrap(), -15.0),
+    ] {
+        assert!((value - expected).abs() < 0.05, "{info}");
+    }
+    let missing = linksmith(&["curve", "info", &file, "--path-id", "nope"]);
+    assert_eq!(missing.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        stderr.contains("no SVG element with id \"nope\""),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("guide") && stderr.contains("target"),
+        "{stderr}"
+    );
+}

@@ -102,9 +102,16 @@ fn completions_and_the_manual_page_are_generated() {
         let output = linksmith(&args);
         assert!(output.status.success(), "{args:?}");
         let text = String::from_utf8_lossy(&output.stdout);
-        assert!(text.contains(expected), "{args:?}: {}", &text[..text.len().min(200)]);
+        assert!(
+            text.contains(expected),
+            "{args:?}: {}",
+            &text[..text.len().min(200)]
+        );
         // Every subcommand is in it.
-        assert!(text.contains("synth") && text.contains("layers"), "{args:?}");
+        assert!(
+            text.contains("synth") && text.contains("layers"),
+            "{args:?}"
+        );
     }
     let bad = linksmith(&["completions", "tcsh"]);
     assert_eq!(bad.status.code(), Some(2));

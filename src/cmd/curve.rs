@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use linksmith_curve::preprocess::{CLOSED_GAP_RATIO, DEFAULT_HARMONICS};
 use linksmith_curve::{
-    arc_length, bounding_box, centroid, detect_closed, read_curve, resample, rms_radius, smooth,
+    arc_length, bounding_box, centroid, detect_closed, resample, rms_radius, smooth,
 };
 use serde::Serialize;
 
@@ -32,6 +32,9 @@ enum Command {
 struct InfoArgs {
     /// Curve file (.csv/.txt/.tsv, .json or .svg).
     file: PathBuf,
+    /// SVG documents: read the element with this id (default: the first path drawn).
+    #[arg(long, value_name = "ID")]
+    path_id: Option<String>,
     /// Write an SVG of the raw, resampled and smoothed curves.
     #[arg(long)]
     svg: Option<PathBuf>,
@@ -72,6 +75,8 @@ struct Info {
     bounding_box: BoundingBox,
     centroid: [f64; 2],
     rms_radius: f64,
+    /// The coordinates' unit when the file says (an SVG document sized in mm, in, ...).
+    units: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -81,7 +86,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn run_info(args: InfoArgs) -> anyhow::Result<()> {
-    let curve = read_curve(&args.file)
+    let options = linksmith_curve::ReadOptions {
+        svg_path_id: args.path_id.clone(),
+    };
+    let curve = linksmith_curve::read_curve_with(&args.file, &options)
         .with_context(|| format!("cannot load curve {}", args.file.display()))?;
     let points = &curve.points;
     let closure = detect_closed(points);
@@ -120,6 +128,7 @@ fn run_info(args: InfoArgs) -> anyhow::Result<()> {
         bounding_box: BoundingBox { min, max },
         centroid: centroid(points),
         rms_radius: rms_radius(points),
+        units: curve.units.clone(),
     };
     if let Some(svg_path) = &args.svg {
         if !(3..=MAX_POINTS).contains(&args.points) {
@@ -158,6 +167,9 @@ fn run_info(args: InfoArgs) -> anyhow::Result<()> {
         info.centroid[1]
     )?;
     outln!("RMS radius    {:.6}", info.rms_radius)?;
+    if let Some(units) = &info.units {
+        outln!("units         {units} (from the document's size)")?;
+    }
     if let Some(svg_path) = &args.svg {
         outln!("wrote         {}", svg_path.display())?;
     }

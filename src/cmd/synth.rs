@@ -13,9 +13,13 @@ use crate::util::{cancel_flag, print_json};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Target curve: CSV (x,y), JSON ([[x,y],...] or {"points": ...}) or SVG path.
+    /// Target curve: CSV (x,y), JSON ([[x,y],...] or {"points": ...}) or an SVG document
+    /// (transforms applied; paths, polylines, polygons, ellipses, circles, rects).
     #[arg(long)]
     pub target: PathBuf,
+    /// SVG targets: the element with this id (default: the first path drawn).
+    #[arg(long, value_name = "ID")]
+    pub path_id: Option<String>,
     /// Atlas directory (default: the cached default atlas, built on first use).
     #[arg(long)]
     pub atlas: Option<PathBuf>,
@@ -53,7 +57,8 @@ pub struct Args {
     #[arg(long)]
     pub max_layers: Option<usize>,
     /// Units of the target's coordinates (mm, cm, m, in, ...), written into every solution
-    /// (`"units"`) and used by `linksmith build` [default: unitless].
+    /// (`"units"`) and used by `linksmith build` [default: an SVG document's own (its width
+    /// in mm, in, ...), else unitless].
     #[arg(long)]
     pub units: Option<String>,
     #[command(flatten)]
@@ -207,7 +212,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.knobs.max_joints.len() <= 1,
         "synth takes --max-joints at most once (several limits are for `linksmith eval`)"
     );
-    let raw = linksmith_curve::read_curve(&args.target)?;
+    let raw = linksmith_curve::read_curve_with(
+        &args.target,
+        &linksmith_curve::ReadOptions {
+            svg_path_id: args.path_id.clone(),
+        },
+    )?;
+    // An SVG document sized in mm (in, ...) says its units; --units overrides.
+    let units = args.units.clone().or(raw.units.clone());
+    if args.units.is_none()
+        && let Some(units) = &units
+    {
+        eprintln!("note: units {units} from the SVG document's size");
+    }
     let name = args
         .target
         .file_stem()
@@ -225,7 +242,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(solutions) = args.solutions {
         synthesis.solutions = solutions;
     }
-    synthesis.units = args.units.clone();
+    synthesis.units = units;
     let options = DesignOptions {
         synthesis,
         manufacturable: args.manufacturable,

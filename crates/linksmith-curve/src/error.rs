@@ -143,11 +143,52 @@ pub enum Error {
         /// What is wrong, with the offending text.
         message: String,
     },
-    /// An SVG document without a `<path d="...">` element.
-    #[error("{source_name}: no <path> element with a d attribute found")]
+    /// An SVG document that draws no shape (no path, rect, circle, ellipse, line, polyline
+    /// or polygon that usvg renders).
+    #[error(
+        "{source_name}: no shape found (path, rect, circle, ellipse, line, polyline or polygon)"
+    )]
     SvgNoPath {
         /// File name or other label of the input.
         source_name: String,
+    },
+    /// An SVG document that cannot be read: malformed XML, or a document usvg refuses (such
+    /// as a zero width).
+    #[error("{source_name}: cannot read the SVG document: {message}")]
+    SvgDocument {
+        /// File name or other label of the input.
+        source_name: String,
+        /// The parser's reason.
+        message: String,
+    },
+    /// No drawn shape or group has the requested id.
+    #[error(
+        "{source_name}: no SVG element with id {id:?} (ids present: {})",
+        id_list(ids)
+    )]
+    SvgIdNotFound {
+        /// File name or other label of the input.
+        source_name: String,
+        /// The id asked for.
+        id: String,
+        /// Ids of the shapes and groups that can be picked, in document order.
+        ids: Vec<String>,
+    },
+    /// The element with the requested id exists but draws no shape (text, an image, a
+    /// gradient, something inside `<defs>` or under `display="none"`, an empty group).
+    #[error(
+        "{source_name}: the SVG element with id {id:?} (<{element}>) draws no shape to read as a curve (ids that do: {})",
+        id_list(ids)
+    )]
+    SvgIdNotDrawn {
+        /// File name or other label of the input.
+        source_name: String,
+        /// The id asked for.
+        id: String,
+        /// The element's tag name.
+        element: String,
+        /// Ids of the shapes and groups that can be picked, in document order.
+        ids: Vec<String>,
     },
     /// Fewer than three distinct points.
     #[error(
@@ -193,4 +234,18 @@ pub enum Error {
         /// The accepted range.
         reason: &'static str,
     },
+}
+
+/// The ids in an error message: the first 20, comma separated, then how many more (a
+/// generated drawing can hold thousands).
+fn id_list(ids: &[String]) -> String {
+    const SHOWN: usize = 20;
+    if ids.is_empty() {
+        return "none".into();
+    }
+    let mut text = ids[..ids.len().min(SHOWN)].join(", ");
+    if ids.len() > SHOWN {
+        text.push_str(&format!(" and {} more", ids.len() - SHOWN));
+    }
+    text
 }

@@ -7,9 +7,11 @@
 //!   all non-numeric (`x,y`). Rows must have exactly two cells: extra columns are an error
 //!   (rather than silently dropping data), naming the first extra cell.
 //! * **JSON** (`.json`): `[[x, y], ...]` or `{"points": [[x, y], ...]}`.
-//! * **SVG** (`.svg`): the `d` attribute of the **first** `<path>` element (transforms and
-//!   other elements are ignored), parsed by [`crate::svg`]; y is flipped (SVG's y axis points
-//!   down) so the curve appears upright.
+//! * **SVG** (`.svg`): the **first** `<path>` element drawn (without one, the first rect,
+//!   circle, ellipse, line, polyline or polygon), or the element [`ReadOptions::svg_path_id`]
+//!   names, as drawn: every `transform` applied (see [`crate::svg`]). y is flipped (SVG's y axis points down)
+//!   so the curve appears upright. A document sized in mm, cm, in, pt or pc gives points in
+//!   that unit, named in [`RawCurve::units`].
 //!
 //! Every reader checks the result ([`validate`]): at least 3 distinct points, all finite,
 //! positive length. Files over [`MAX_FILE_BYTES`] are refused before reading.
@@ -28,11 +30,27 @@ pub struct RawCurve {
     pub points: Vec<[f64; 2]>,
     /// The file name (or other label) the points came from, for messages.
     pub source_name: String,
+    /// The physical unit of the points (`"mm"`, `"cm"`, `"in"`, `"pt"`, `"pc"`), known only
+    /// for SVG documents sized in one; `None` for unitless coordinates.
+    pub units: Option<String>,
+}
+
+/// Options for [`read_curve_with`].
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// For `.svg` files: the `id` of the element to read instead of the first path (see
+    /// [`crate::svg::SvgOptions::path_id`]). The other formats have no ids and ignore it.
+    pub svg_path_id: Option<String>,
 }
 
 /// Reads a curve file, choosing the format by extension (case-insensitive): `.csv`,
-/// `.txt`, `.tsv` as CSV; `.json`; `.svg`.
+/// `.txt`, `.tsv` as CSV; `.json`; `.svg`. [`read_curve_with`] with default options.
 pub fn read_curve(path: impl AsRef<Path>) -> Result<RawCurve> {
+    read_curve_with(path, &ReadOptions::default())
+}
+
+/// [`read_curve`] with [`ReadOptions`] (which SVG element to read).
+pub fn read_curve_with(path: impl AsRef<Path>, options: &ReadOptions) -> Result<RawCurve> {
     let path = path.as_ref();
     let source_name = path.display().to_string();
     let extension = path
@@ -59,14 +77,21 @@ pub fn read_curve(path: impl AsRef<Path>) -> Result<RawCurve> {
     }
     let bytes = std::fs::read(path).map_err(io_error)?;
     let text = String::from_utf8_lossy(&bytes);
-    let points = match extension.as_str() {
-        "json" => parse_json(&text, &source_name)?,
-        "svg" => crate::svg::parse_svg(&text, &source_name)?,
-        _ => parse_csv(&text, &source_name)?,
+    let (points, units) = match extension.as_str() {
+        "json" => (parse_json(&text, &source_name)?, None),
+        "svg" => {
+            let svg_options = crate::svg::SvgOptions {
+                path_id: options.svg_path_id.clone(),
+            };
+            let curve = crate::svg::parse_svg_with(&text, &source_name, &svg_options)?;
+            (curve.points, curve.units.map(|u| u.unit))
+        }
+        _ => (parse_csv(&text, &source_name)?, None),
     };
     Ok(RawCurve {
         points,
         source_name,
+        units,
     })
 }
 
@@ -443,9 +468,45 @@ mod tests {
         let json = dir.join("a.json");
         std::fs::write(&json, "[[0,0],[1,0],[1,1]]").unwrap();
         assert_eq!(read_curve(&json).unwrap().points.len(), 3);
+        assert_eq!(read_curve(&json).unwrap().units, None);
         let svg = dir.join("a.svg");
         std::fs::write(&svg, "<svg><path d=\"M0 0 L10 0 L10 10\"/></svg>").unwrap();
-        assert!(read_curve(&svg).unwrap().points.len() > 3);
+        let curve = read_curve(&svg).unwrap();
+        assert_eq!(curve.points.len(), crate::svg::SVG_SAMPLES);
+        assert_eq!(curve.units, None);
+        // A document in mm, and a shape picked by id (a rect 10 user units = 5 mm wide).
+        let mm = dir.join("mm.svg");
+        std::fs::write(
+            &mm,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="50mm" height="20mm" viewBox="0 0 100 40">
+                 <path d="M0 0 L100 0 L100 40"/><rect id="r" x="10" y="10" width="10" height="4"/>
+               </svg>"#,
+        )
+        .unwrap();
+        let curve = read_curve(&mm).unwrap();
+        assert_eq!(curve.units.as_deref(), Some("mm"));
+        let last = curve.points[curve.points.len() - 1];
+        assert!(
+            (last[0] - 50.0).abs() < 1e-4 && (last[1] + 20.0).abs() < 1e-4,
+            "{last:?}"
+        );
+        let options = ReadOptions {
+            svg_path_id: Some("r".into()),
+        };
+        let rect = read_curve_with(&mm, &options).unwrap();
+        let width = rect.points.iter().map(|p| p[0]).fold(f64::MIN, f64::max)
+            - rect.points.iter().map(|p| p[0]).fold(f64::MAX, f64::min);
+        assert!((width - 5.0).abs() < 1e-4, "{width}");
+        assert_eq!(rect.units.as_deref(), Some("mm"));
+        let options = ReadOptions {
+            svg_path_id: Some("nope".into()),
+        };
+        assert!(matches!(
+            read_curve_with(&mm, &options).unwrap_err(),
+            Error::SvgIdNotFound { .. }
+        ));
+        // Other formats have no ids: the option is ignored.
+        assert_eq!(read_curve_with(&csv, &options).unwrap().points.len(), 3);
         assert!(matches!(
             read_curve(dir.join("a.xyz")).unwrap_err(),
             Error::UnsupportedExtension { .. }

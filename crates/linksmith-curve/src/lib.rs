@@ -5,7 +5,8 @@
 //! (`[f64; 2]`, f64 throughout).
 //!
 //! * [`io`]: [`read_curve`] and the format parsers, with errors naming file, line and column.
-//! * [`svg`]: SVG path data.
+//! * [`svg`]: SVG documents (through usvg: transforms and basic shapes resolved, physical
+//!   units reported) and SVG path data.
 //! * [`preprocess`]: [`resample`] (the equidistant convention shared with the independent
 //!   checker), [`normalize`], [`smooth`], [`detect_closed`], [`partial`].
 //! * [`metrics`]: [`chamfer_distance`], [`OrderedDistancePlan`] (ordered distance over all
@@ -34,7 +35,7 @@ pub mod registration;
 pub mod svg;
 
 pub use error::{Error, Result};
-pub use io::{RawCurve, parse_csv, parse_json, read_curve};
+pub use io::{RawCurve, ReadOptions, parse_csv, parse_json, read_curve, read_curve_with};
 pub use metrics::{
     ChamferWorkspace, NearestGrid, OrderedDistance, OrderedDistancePlan, SubArcMatch,
     SubArcOptions, best_sub_arc, chamfer_distance, chamfer_distance_brute_force,
@@ -49,4 +50,4 @@ pub use registration::{
     Registration, RegistrationOptions, SubArcRegistration, register, register_grid_search,
     register_sub_arc,
 };
-pub use svg::{parse_svg, parse_svg_path_data};
+pub use svg::{SvgCurve, SvgOptions, SvgUnits, parse_svg, parse_svg_path_data, parse_svg_with};

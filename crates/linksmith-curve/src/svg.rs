@@ -1,22 +1,54 @@
-//! SVG path data: `M L H V C S Q T A Z`, absolute (upper case) and relative (lower case),
-//! with implicit repeated commands (extra coordinate sets repeat the command; after `M`/`m`
-//! they are `L`/`l`), numbers in every SVG form (`-1-2`, `.5.5`, `1e-3`) and compact arc
-//! flags (`a1 1 0 0110 10`).
+//! SVG documents and SVG path data.
 //!
-//! Sampling: every curved segment (Bezier or arc) is sampled at [`SEGMENT_SAMPLES`] points
-//! uniform in its parameter, straight segments by their end points; the resulting dense
-//! polyline is then resampled to [`SVG_SAMPLES`] points equidistant along its arc length
-//! (as a closed curve, with no repeated end point, when the path is one subpath ended by
-//! `Z`). Several subpaths are joined in order, the jump between them becoming a straight
-//! segment. SVG's y axis points down, so y is negated: the curve appears upright.
+//! **Documents** ([`parse_svg`], [`parse_svg_with`]) are read by [usvg], the parser behind
+//! resvg, so they come out as a browser draws them: every `transform` (on groups, shapes,
+//! `<use>` and nested `<svg>`) is applied, CSS and `<use>` are resolved, and `<rect>`,
+//! `<circle>`, `<ellipse>`, `<line>`, `<polyline>` and `<polygon>` become paths. The curve
+//! is the first `<path>` element drawn, or the first other shape in a document without one
+//! (a page background `<rect>` ahead of the path, as in LinkSmith's own pictures, is passed
+//! over); with [`SvgOptions::path_id`], the element with that id (a `<g>` or `<use>` gives
+//! every shape inside it, joined in order). Shapes that are not rendered (under
+//! `display="none"`, in `<defs>` unless used) are not found; shapes with no fill and no
+//! stroke or `visibility="hidden"` are, since a guide curve needs no ink.
+//! Text and images are ignored, and images are never loaded. Path data with an error is an
+//! error naming the `<path>` and the character (a browser would draw it up to the error: a
+//! target cut short would be a silently wrong answer).
+//! usvg keeps coordinates in f32
+//! and replaces arcs (also those of circles, ellipses and rounded rectangles) by cubic
+//! Béziers within 0.1 user units, at least one per quarter turn: within about 3e-4 of the
+//! radius.
 //!
-//! [`parse_svg`] reads the `d` attribute of the first `<path>` element of a document;
-//! `transform` attributes and other shapes are ignored.
+//! Coordinates are user units (those of the path data, after the elements' transforms)
+//! unless the root `<svg>`'s `width` and `height` are in a physical unit (`mm`, `cm`, `in`,
+//! `pt`, `pc`). Then they are in that unit, measured on the page from its top-left corner,
+//! so a drawing 50 mm wide spans x 0..50 whatever its `viewBox`; [`SvgCurve::units`] names
+//! the unit and the length of one user unit. `px` and unitless sizes count as unitless.
+//!
+//! **Path data** ([`parse_svg_path_data`], a bare `d` attribute) is parsed here: `M L H V C
+//! S Q T A Z`, absolute (upper case) and relative (lower case), with implicit repeated
+//! commands (extra coordinate sets repeat the command; after `M`/`m` they are `L`/`l`),
+//! numbers in every SVG form (`-1-2`, `.5.5`, `1e-3`) and compact arc flags
+//! (`a1 1 0 0110 10`). Errors give the character position.
+//!
+//! Sampling (both): every curved segment (Bezier or arc) is sampled at [`SEGMENT_SAMPLES`]
+//! points uniform in its parameter, straight segments by their end points; the resulting
+//! dense polyline is then resampled to [`SVG_SAMPLES`] points equidistant along its arc
+//! length (as a closed curve, with no repeated end point, when the path is one subpath ended
+//! by `Z`). Several subpaths (or shapes) are joined in order, the jump between them becoming
+//! a straight segment. SVG's y axis points down, so y is negated: the curve appears upright.
+//!
+//! [usvg]: https://docs.rs/usvg
 
 use std::f64::consts::PI;
 
+use usvg::roxmltree;
+use usvg::tiny_skia_path::{PathSegment, Point, Transform};
+
 use crate::error::{Error, Result};
 use crate::preprocess::resample;
+
+/// The SVG namespace; a root `<svg>` without a namespace counts as SVG too, as for usvg.
+const SVG_NS: &str = "http://www.w3.org/2000/svg";
 
 /// Points a parsed SVG path is resampled to.
 pub const SVG_SAMPLES: usize = 1000;
@@ -24,17 +56,118 @@ pub const SVG_SAMPLES: usize = 1000;
 /// Samples per curved segment before the arc-length resampling.
 pub const SEGMENT_SAMPLES: usize = 64;
 
-/// Parses an SVG document: the first `<path>` element's `d` attribute.
+/// Which shape of a document to read.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SvgOptions {
+    /// The `id` of the element to read; `None` reads the first `<path>` drawn (or, without
+    /// one, the first shape). A `<g>` or `<use>` gives all the shapes inside it, joined in
+    /// document order.
+    pub path_id: Option<String>,
+}
+
+/// The physical unit of a document whose root `<svg>` has its size in mm, cm, in, pt or pc.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SvgUnits {
+    /// `"mm"`, `"cm"`, `"in"`, `"pt"` or `"pc"`: the unit of the returned points.
+    pub unit: String,
+    /// Length in [`unit`](Self::unit) of one user unit along x (the `viewBox` scale; the
+    /// same along y unless `preserveAspectRatio="none"` stretches the drawing).
+    pub per_user_unit: f64,
+}
+
+/// A curve read from an SVG document.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SvgCurve {
+    /// [`SVG_SAMPLES`] points, y up (see the module docs).
+    pub points: Vec<[f64; 2]>,
+    /// The physical unit of `points`; `None` when they are in user units.
+    pub units: Option<SvgUnits>,
+}
+
+/// Parses an SVG document: the first `<path>` drawn (else the first shape), in the units the
+/// module docs describe.
 pub fn parse_svg(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
+    parse_svg_with(text, source_name, &SvgOptions::default()).map(|curve| curve.points)
+}
+
+/// Parses an SVG document: the shape [`SvgOptions`] picks, and the document's unit.
+pub fn parse_svg_with(text: &str, source_name: &str, options: &SvgOptions) -> Result<SvgCurve> {
     if text.trim().is_empty() {
         return Err(Error::Empty {
             source_name: source_name.to_string(),
         });
     }
-    let d = first_path_data(text).ok_or_else(|| Error::SvgNoPath {
+    let document_error = |message: String| Error::SvgDocument {
         source_name: source_name.to_string(),
-    })?;
-    path_data_to_points(&d, source_name)
+        message,
+    };
+    // Parsed here, with the options usvg's own from_str uses, so that the root's raw
+    // width/height and the `<path>` elements can be read too.
+    let parse = |text| {
+        roxmltree::Document::parse_with_options(
+            text,
+            roxmltree::ParsingOptions {
+                allow_dtd: true,
+                ..Default::default()
+            },
+        )
+    };
+    let original = parse(text).map_err(|e| document_error(e.to_string()))?;
+    let root = original.root_element();
+    if root.tag_name().name() != "svg" || !is_svg_namespace(root) {
+        // usvg would only say "the document does not have a root node".
+        let namespace = root
+            .tag_name()
+            .namespace()
+            .map(|n| format!(" in namespace {n}"))
+            .unwrap_or_default();
+        return Err(document_error(format!(
+            "the root element is <{}>{namespace}, not SVG's <svg>",
+            root.tag_name().name()
+        )));
+    }
+    // usvg draws path data up to its first error, as browsers do; a target curve cut short
+    // would be a silently wrong answer, so every `<path>`'s data is checked here first.
+    for (index, node) in original
+        .descendants()
+        .filter(|n| n.is_element() && n.tag_name().name() == "path")
+        .enumerate()
+    {
+        let Some(d) = node.attribute("d") else {
+            continue;
+        };
+        let which = node
+            .attribute("id")
+            .map(|id| format!("{source_name} <path id=\"{id}\">"))
+            .unwrap_or_else(|| format!("{source_name} <path> number {}", index + 1));
+        if let Err(error) = path_data_to_points(d, &which)
+            && !matches!(error, Error::TooFewPoints { .. } | Error::Empty { .. })
+        {
+            return Err(error);
+        }
+    }
+    let tagged = match options.path_id {
+        None => tag_path_elements(text, &original),
+        Some(_) => None,
+    };
+    // Should the tagged copy not parse (it always should), the original still reads.
+    let retagged = tagged.as_deref().and_then(|t| parse(t).ok());
+    let xml = retagged.as_ref().unwrap_or(&original);
+    // usvg is fuzzed and returns errors, but a curve file is untrusted input: a panic
+    // inside it becomes an error rather than taking the caller down.
+    let tree = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        usvg::Tree::from_xmltree(xml, &usvg_options())
+    }))
+    .map_err(|_| document_error("the SVG parser (usvg) failed on this document".into()))?
+    .map_err(|e| document_error(e.to_string()))?;
+
+    let paths = select_paths(xml, &tree, options, source_name)?;
+    let page = page_mapping(xml, &tree);
+    let points = sample_paths(&paths, page.to_output, source_name)?;
+    Ok(SvgCurve {
+        points,
+        units: page.units,
+    })
 }
 
 /// Parses SVG path data (the `d` attribute) into points (see the module docs).
@@ -42,68 +175,427 @@ pub fn parse_svg_path_data(d: &str) -> Result<Vec<[f64; 2]>> {
     path_data_to_points(d, "SVG path data")
 }
 
-/// The `d` attribute of the first `<path>` element outside comments.
-fn first_path_data(text: &str) -> Option<String> {
-    let mut rest = text;
-    loop {
-        let open = rest.find('<')?;
-        rest = &rest[open..];
-        if let Some(after) = rest.strip_prefix("<!--") {
-            rest = &after[after.find("-->")? + 3..];
-            continue;
-        }
-        let is_path = rest.strip_prefix("<path").is_some_and(|after| {
-            after
-                .chars()
-                .next()
-                .is_some_and(|c| c.is_whitespace() || c == '/' || c == '>')
-        });
-        if !is_path {
-            rest = &rest[1..];
-            continue;
-        }
-        // Walk the attributes of this tag.
-        let bytes = rest.as_bytes();
-        let mut k = 5;
-        loop {
-            while k < bytes.len() && bytes[k].is_ascii_whitespace() {
-                k += 1;
-            }
-            if k >= bytes.len() || bytes[k] == b'>' || bytes[k] == b'/' {
-                break;
-            }
-            let name_start = k;
-            while k < bytes.len()
-                && !matches!(bytes[k], b'=' | b'>' | b'/')
-                && !bytes[k].is_ascii_whitespace()
-            {
-                k += 1;
-            }
-            let name = &rest[name_start..k];
-            while k < bytes.len() && bytes[k].is_ascii_whitespace() {
-                k += 1;
-            }
-            if k < bytes.len() && bytes[k] == b'=' {
-                k += 1;
-                while k < bytes.len() && bytes[k].is_ascii_whitespace() {
-                    k += 1;
-                }
-                let quote = *bytes.get(k)?;
-                if quote != b'"' && quote != b'\'' {
-                    return None;
-                }
-                let value_start = k + 1;
-                let value_end = value_start + rest[value_start..].find(quote as char)?;
-                if name == "d" {
-                    return Some(rest[value_start..value_end].to_string());
-                }
-                k = value_end + 1;
-            } else if k == name_start {
-                k += 1;
-            }
-        }
-        rest = &rest[1..];
+/// usvg's defaults, except that images are never resolved: they cannot become curves, and
+/// the default resolver reads any file an `href` names (`/dev/zero` never ends).
+fn usvg_options() -> usvg::Options<'static> {
+    usvg::Options {
+        image_href_resolver: usvg::ImageHrefResolver {
+            resolve_data: Box::new(|_, _, _| None),
+            resolve_string: Box::new(|_, _| None),
+        },
+        ..Default::default()
     }
+}
+
+/// The shapes to read: the first one, or those of the element with the requested id.
+fn select_paths<'a>(
+    xml: &roxmltree::Document,
+    tree: &'a usvg::Tree,
+    options: &SvgOptions,
+    source_name: &str,
+) -> Result<Vec<&'a usvg::Path>> {
+    let Some(id) = options.path_id.as_deref() else {
+        // The first `<path>` element drawn, as before usvg; failing that, any shape.
+        let path_ids: std::collections::HashSet<&str> = xml
+            .descendants()
+            .filter(is_path_element)
+            .filter_map(|n| n.attribute("id"))
+            .filter(|id| !id.is_empty())
+            .collect();
+        return first_path_where(tree.root(), &|path| path_ids.contains(path.id()))
+            .or_else(|| first_path(tree.root()))
+            .map(|path| vec![path])
+            .ok_or_else(|| Error::SvgNoPath {
+                source_name: source_name.to_string(),
+            });
+    };
+    let mut paths = Vec::new();
+    match find_node(tree.root(), id) {
+        Some(usvg::Node::Path(path)) => paths.push(path.as_ref()),
+        Some(usvg::Node::Group(group)) => collect_paths(group, &mut paths),
+        _ => {}
+    }
+    if !paths.is_empty() {
+        return Ok(paths);
+    }
+    let mut ids = Vec::new();
+    collect_ids(tree.root(), &mut ids, &mut std::collections::HashSet::new());
+    let element = xml
+        .descendants()
+        .find(|n| !id.is_empty() && n.is_element() && n.attribute("id") == Some(id))
+        .map(|n| n.tag_name().name().to_string());
+    Err(match element {
+        Some(element) => Error::SvgIdNotDrawn {
+            source_name: source_name.to_string(),
+            id: id.to_string(),
+            element,
+            ids,
+        },
+        None => Error::SvgIdNotFound {
+            source_name: source_name.to_string(),
+            id: id.to_string(),
+            ids,
+        },
+    })
+}
+
+/// The first path under `group`, depth first: document order.
+fn first_path(group: &usvg::Group) -> Option<&usvg::Path> {
+    first_path_where(group, &|_| true)
+}
+
+/// The first path under `group` that `wanted` accepts, in document order.
+fn first_path_where<'a>(
+    group: &'a usvg::Group,
+    wanted: &dyn Fn(&usvg::Path) -> bool,
+) -> Option<&'a usvg::Path> {
+    group.children().iter().find_map(|node| match node {
+        usvg::Node::Path(path) if wanted(path) => Some(path.as_ref()),
+        usvg::Node::Group(group) => first_path_where(group, wanted),
+        _ => None,
+    })
+}
+
+fn is_svg_namespace(node: roxmltree::Node) -> bool {
+    matches!(node.tag_name().namespace(), None | Some(SVG_NS))
+}
+
+fn is_path_element(node: &roxmltree::Node) -> bool {
+    node.is_element() && node.tag_name().name() == "path" && is_svg_namespace(*node)
+}
+
+/// The text with an id (under a prefix no id uses) added to every `<path>` element that has
+/// none; `None` when none lacks one. usvg's tree keeps only ids, not which element a path
+/// came from, and the default pick needs to know which paths were `<path>` elements (a page
+/// background `<rect>` usually comes first, LinkSmith's own pictures included).
+fn tag_path_elements(text: &str, xml: &roxmltree::Document) -> Option<String> {
+    // One more leading '_' than any id of the form "_*linksmith-path-...".
+    const BASE: &str = "linksmith-path-";
+    let underscores = xml
+        .descendants()
+        .filter_map(|n| n.attribute("id"))
+        .filter_map(|id| {
+            let rest = id.trim_start_matches('_');
+            rest.starts_with(BASE).then_some(id.len() - rest.len() + 1)
+        })
+        .max()
+        .unwrap_or(0);
+    let prefix = format!("{}{BASE}", "_".repeat(underscores));
+    let body = xml.root_element().range();
+    let mut inserts: Vec<usize> = xml
+        .descendants()
+        .filter(|n| is_path_element(n) && n.attribute("id").is_none())
+        .filter_map(|n| {
+            // Right after the tag name. Elements that came from an entity have their
+            // positions in the DTD: left alone.
+            let start = n.range().start;
+            if !body.contains(&start) {
+                return None;
+            }
+            let rest = text.get(start..)?.strip_prefix('<')?;
+            let name_len = rest.find(|c: char| c.is_whitespace() || c == '/' || c == '>')?;
+            let name = &rest[..name_len];
+            (name == "path" || name.ends_with(":path")).then_some(start + 1 + name_len)
+        })
+        .collect();
+    inserts.sort_unstable();
+    inserts.dedup();
+    if inserts.is_empty() {
+        return None;
+    }
+    let mut out = String::with_capacity(text.len() + inserts.len() * (prefix.len() + 12));
+    let mut done = 0;
+    for (n, &at) in inserts.iter().enumerate() {
+        out.push_str(&text[done..at]);
+        out.push_str(&format!(" id=\"{prefix}{n}\""));
+        done = at;
+    }
+    out.push_str(&text[done..]);
+    Some(out)
+}
+
+/// Every path under `group`, in document order.
+fn collect_paths<'a>(group: &'a usvg::Group, out: &mut Vec<&'a usvg::Path>) {
+    for node in group.children() {
+        match node {
+            usvg::Node::Path(path) => out.push(path),
+            usvg::Node::Group(group) => collect_paths(group, out),
+            _ => {}
+        }
+    }
+}
+
+/// The first rendered node with this id (clip paths, masks and patterns are not searched:
+/// they are not drawn as shapes).
+fn find_node<'a>(group: &'a usvg::Group, id: &str) -> Option<&'a usvg::Node> {
+    if id.is_empty() {
+        return None; // usvg gives every node without an id the id ""
+    }
+    group.children().iter().find_map(|node| {
+        if node.id() == id {
+            return Some(node);
+        }
+        match node {
+            usvg::Node::Group(group) => find_node(group, id),
+            _ => None,
+        }
+    })
+}
+
+/// Ids of the paths and groups that draw something, in document order, without repeats.
+fn collect_ids<'a>(
+    group: &'a usvg::Group,
+    out: &mut Vec<String>,
+    seen: &mut std::collections::HashSet<&'a str>,
+) {
+    for node in group.children() {
+        let draws = match node {
+            usvg::Node::Path(_) => true,
+            usvg::Node::Group(group) => first_path(group).is_some(),
+            _ => false,
+        };
+        if draws && !node.id().is_empty() && seen.insert(node.id()) {
+            out.push(node.id().to_string());
+        }
+        if let usvg::Node::Group(group) = node {
+            collect_ids(group, out, seen);
+        }
+    }
+}
+
+/// An affine map `[a, b, c, d, e, f]`: `x' = a x + c y + e`, `y' = b x + d y + f` (SVG's
+/// matrix order), in f64 so that composing usvg's f32 transforms loses nothing more.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Affine([f64; 6]);
+
+impl Affine {
+    const IDENTITY: Affine = Affine([1.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+
+    fn scale(k: f64) -> Affine {
+        Affine([k, 0.0, 0.0, k, 0.0, 0.0])
+    }
+
+    fn from_usvg(t: Transform) -> Affine {
+        Affine([t.sx, t.ky, t.kx, t.sy, t.tx, t.ty].map(f64::from))
+    }
+
+    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        let [a, b, c, d, e, f] = self.0;
+        [a * p[0] + c * p[1] + e, b * p[0] + d * p[1] + f]
+    }
+
+    /// `self` after `inner`: `p -> self(inner(p))`.
+    fn after(&self, inner: &Affine) -> Affine {
+        let [a, b, c, d, e, f] = self.0;
+        let [a2, b2, c2, d2, e2, f2] = inner.0;
+        Affine([
+            a * a2 + c * b2,
+            b * a2 + d * b2,
+            a * c2 + c * d2,
+            b * c2 + d * d2,
+            a * e2 + c * f2 + e,
+            b * e2 + d * f2 + f,
+        ])
+    }
+
+    fn inverse(&self) -> Option<Affine> {
+        let [a, b, c, d, e, f] = self.0;
+        let det = a * d - b * c;
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let (ia, ib, ic, id) = (d / det, -b / det, -c / det, a / det);
+        Some(Affine([
+            ia,
+            ib,
+            ic,
+            id,
+            -(ia * e + ic * f),
+            -(ib * e + id * f),
+        ]))
+    }
+}
+
+/// How usvg's page coordinates (px of the viewport) become the returned coordinates.
+struct PageMapping {
+    units: Option<SvgUnits>,
+    to_output: Affine,
+}
+
+/// Physical documents: px to their unit (page coordinates). Others: back through the
+/// `viewBox` mapping usvg applied, to user units.
+fn page_mapping(xml: &roxmltree::Document, tree: &usvg::Tree) -> PageMapping {
+    let root = xml.root_element();
+    let size = tree.size();
+    let view = root
+        .attribute("viewBox")
+        .and_then(|v| v.parse::<svgtypes::ViewBox>().ok())
+        .map_or(Affine::IDENTITY, |view_box| {
+            let aspect = root
+                .attribute("preserveAspectRatio")
+                .and_then(|v| v.parse::<svgtypes::AspectRatio>().ok())
+                .unwrap_or_default();
+            view_box_transform(
+                view_box,
+                aspect,
+                f64::from(size.width()),
+                f64::from(size.height()),
+            )
+        });
+    match physical_unit(root) {
+        Some((unit, px_per_unit)) => {
+            let k = 1.0 / px_per_unit;
+            PageMapping {
+                units: Some(SvgUnits {
+                    unit: unit.to_string(),
+                    per_user_unit: view.0[0] * k,
+                }),
+                to_output: Affine::scale(k),
+            }
+        }
+        None => PageMapping {
+            units: None,
+            to_output: view.inverse().unwrap_or(Affine::IDENTITY),
+        },
+    }
+}
+
+/// The `viewBox` to viewport map, as usvg computes it (`ViewBox::to_transform`, private).
+fn view_box_transform(
+    view_box: svgtypes::ViewBox,
+    aspect: svgtypes::AspectRatio,
+    width: f64,
+    height: f64,
+) -> Affine {
+    use svgtypes::Align;
+    let (sx, sy) = (width / view_box.w, height / view_box.h);
+    let (sx, sy) = if aspect.align == Align::None {
+        (sx, sy)
+    } else {
+        let s = if aspect.slice { sx.max(sy) } else { sx.min(sy) };
+        (s, s)
+    };
+    let (x, y) = (-view_box.x * sx, -view_box.y * sy);
+    let (w, h) = (width - view_box.w * sx, height - view_box.h * sy);
+    let (tx, ty) = match aspect.align {
+        Align::None | Align::XMinYMin => (x, y),
+        Align::XMidYMin => (x + w / 2.0, y),
+        Align::XMaxYMin => (x + w, y),
+        Align::XMinYMid => (x, y + h / 2.0),
+        Align::XMidYMid => (x + w / 2.0, y + h / 2.0),
+        Align::XMaxYMid => (x + w, y + h / 2.0),
+        Align::XMinYMax => (x, y + h),
+        Align::XMidYMax => (x + w / 2.0, y + h),
+        Align::XMaxYMax => (x + w, y + h),
+    };
+    Affine([sx, 0.0, 0.0, sy, tx, ty])
+}
+
+/// The physical unit of the root `<svg>` and its length in px (usvg's 96 per inch): when
+/// every size given is in mm, cm, in, pt or pc (the width's unit wins). Sizes usvg cannot
+/// parse count as absent, as they do for usvg.
+fn physical_unit(root: roxmltree::Node) -> Option<(&'static str, f64)> {
+    use svgtypes::LengthUnit;
+    if root.tag_name().name() != "svg" {
+        return None;
+    }
+    let mut found = None;
+    for name in ["width", "height"] {
+        let Some(length) = root
+            .attribute(name)
+            .and_then(|v| v.parse::<svgtypes::Length>().ok())
+        else {
+            continue;
+        };
+        let unit = match length.unit {
+            LengthUnit::Mm => ("mm", 96.0 / 25.4),
+            LengthUnit::Cm => ("cm", 96.0 / 2.54),
+            LengthUnit::In => ("in", 96.0),
+            LengthUnit::Pt => ("pt", 96.0 / 72.0),
+            LengthUnit::Pc => ("pc", 16.0),
+            _ => return None,
+        };
+        found = found.or(Some(unit));
+    }
+    found
+}
+
+/// Samples the chosen paths (each under its absolute transform, then `to_output`) into the
+/// dense polyline, then resamples it.
+fn sample_paths(
+    paths: &[&usvg::Path],
+    to_output: Affine,
+    source_name: &str,
+) -> Result<Vec<[f64; 2]>> {
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    let mut subpaths = 0usize;
+    let mut ends_closed = false;
+    for path in paths {
+        let transform = to_output.after(&Affine::from_usvg(path.abs_transform()));
+        let map = |p: Point| transform.apply([f64::from(p.x), f64::from(p.y)]);
+        let mut current = [0.0; 2];
+        let mut subpath_start = [0.0; 2];
+        for segment in path.data().segments() {
+            match segment {
+                PathSegment::MoveTo(p) => {
+                    let p = map(p);
+                    if out.last() != Some(&p) {
+                        out.push(p);
+                    }
+                    current = p;
+                    subpath_start = p;
+                    subpaths += 1;
+                }
+                PathSegment::LineTo(p) => {
+                    current = map(p);
+                    out.push(current);
+                }
+                PathSegment::QuadTo(c, p) => {
+                    let p = map(p);
+                    sample_quadratic(&mut out, current, map(c), p);
+                    current = p;
+                }
+                PathSegment::CubicTo(c1, c2, p) => {
+                    let p = map(p);
+                    sample_cubic(&mut out, current, map(c1), map(c2), p);
+                    current = p;
+                }
+                PathSegment::Close => {
+                    // usvg's arcs end within an f32 rounding of the start: snap, so that the
+                    // loop does not end in a sliver segment.
+                    match out.last_mut() {
+                        Some(last) if nearly_equal(*last, subpath_start) => *last = subpath_start,
+                        _ => out.push(subpath_start),
+                    }
+                    current = subpath_start;
+                }
+            }
+            ends_closed = matches!(segment, PathSegment::Close);
+        }
+    }
+    finish(out, subpaths == 1 && ends_closed, source_name)
+}
+
+/// Equal up to a few f32 roundings of the larger coordinate.
+fn nearly_equal(a: [f64; 2], b: [f64; 2]) -> bool {
+    let scale = a
+        .iter()
+        .chain(&b)
+        .fold(f64::MIN_POSITIVE, |m, v| m.max(v.abs()));
+    let tolerance = 8.0 * f64::from(f32::EPSILON) * scale;
+    (a[0] - b[0]).abs() <= tolerance && (a[1] - b[1]).abs() <= tolerance
+}
+
+/// Flips y, checks the dense polyline and resamples it to [`SVG_SAMPLES`] points. A closed
+/// polyline ends on its first point, which the closed resampling adds back itself.
+fn finish(dense: Vec<[f64; 2]>, closed: bool, source_name: &str) -> Result<Vec<[f64; 2]>> {
+    let flipped: Vec<[f64; 2]> = dense.iter().map(|p| [p[0], -p[1]]).collect();
+    crate::io::validate(&flipped, source_name)?;
+    Ok(if closed {
+        resample(&flipped[..flipped.len() - 1], SVG_SAMPLES, true)
+    } else {
+        resample(&flipped, SVG_SAMPLES, false)
+    })
 }
 
 struct Lexer<'a> {
@@ -471,15 +963,7 @@ fn path_data_to_points(d: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
         last_quadratic = quadratic_control;
         command = Some(cmd);
     }
-    let flipped: Vec<[f64; 2]> = out.iter().map(|p| [p[0], -p[1]]).collect();
-    crate::io::validate(&flipped, source_name)?;
-    let closed = subpaths == 1 && ends_closed;
-    Ok(if closed {
-        // The loop's last point repeats the first: resample it as a closed curve.
-        resample(&flipped[..flipped.len() - 1], SVG_SAMPLES, true)
-    } else {
-        resample(&flipped, SVG_SAMPLES, false)
-    })
+    finish(out, subpaths == 1 && ends_closed, source_name)
 }
 
 #[cfg(test)]
@@ -576,6 +1060,557 @@ mod tests {
             parse_svg("<svg><rect/></svg>", "x.svg").unwrap_err(),
             Error::SvgNoPath { .. }
         ));
+    }
+
+    /// A document around `body`, read with `id` (or the first shape).
+    fn read(body: &str, id: Option<&str>) -> Result<SvgCurve> {
+        let text = format!(r#"<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>"#);
+        read_doc(&text, id)
+    }
+
+    fn read_doc(text: &str, id: Option<&str>) -> Result<SvgCurve> {
+        let options = SvgOptions {
+            path_id: id.map(str::to_string),
+        };
+        parse_svg_with(text, "t.svg", &options)
+    }
+
+    fn near(a: [f64; 2], b: [f64; 2], tolerance: f64) -> bool {
+        (a[0] - b[0]).abs() <= tolerance && (a[1] - b[1]).abs() <= tolerance
+    }
+
+    /// Distance from `p` to the polyline through `vertices`.
+    fn distance_to_polyline(p: [f64; 2], vertices: &[[f64; 2]]) -> f64 {
+        vertices
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0], w[1]);
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy))
+                    .clamp(0.0, 1.0);
+                (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Every point on the polyline, the ends kept, and its length short only by the
+    /// corners the equidistant resampling cuts.
+    fn assert_traces_open(points: &[[f64; 2]], vertices: &[[f64; 2]], tolerance: f64) {
+        assert_eq!(points.len(), SVG_SAMPLES);
+        assert!(!detect_closed(points).closed);
+        let (first, last) = (points[0], points[points.len() - 1]);
+        assert!(near(first, vertices[0], tolerance), "{first:?}");
+        assert!(
+            near(last, vertices[vertices.len() - 1], tolerance),
+            "{last:?}"
+        );
+        for &p in points {
+            let d = distance_to_polyline(p, vertices);
+            assert!(d <= tolerance, "{p:?} is {d} off the polyline");
+        }
+        let expected = arc_length(vertices, false);
+        let corners = (vertices.len() - 2) as f64;
+        let spacing = expected / (SVG_SAMPLES - 1) as f64;
+        let found = arc_length(points, false);
+        assert!(
+            found <= expected + tolerance && found >= expected - corners * spacing,
+            "{found} vs {expected}"
+        );
+    }
+
+    #[test]
+    fn group_transforms_are_applied() {
+        // rotate(90) maps (x, y) to (-y, x), then the translation: (10 - y, 5 + x).
+        // (0,0) -> (10,5), (10,0) -> (10,15), (10,10) -> (0,15); y is then negated.
+        let curve = read(
+            r#"<g transform="translate(10,5) rotate(90)">
+                 <path d="M0 0 L10 0 L10 10" fill="none" stroke="black"/></g>"#,
+            None,
+        )
+        .unwrap();
+        assert_eq!(curve.units, None);
+        let expected = [[10.0, -5.0], [10.0, -15.0], [0.0, -15.0]];
+        // f32 in usvg: cos(90 degrees) is not exactly 0.
+        assert_traces_open(&curve.points, &expected, 1e-5);
+        // The corner itself is cut by at most one sample spacing.
+        let spacing = 20.0 / (SVG_SAMPLES - 1) as f64;
+        assert!(
+            curve
+                .points
+                .iter()
+                .any(|&p| near(p, [10.0, -15.0], spacing))
+        );
+
+        // Nested: the group's scale after the element's own translation.
+        let curve = read(
+            r#"<g transform="scale(2,3)"><path transform="translate(1 0)" d="M0 0 L4 0 L4 1"/></g>"#,
+            None,
+        )
+        .unwrap();
+        assert_traces_open(
+            &curve.points,
+            &[[2.0, 0.0], [10.0, 0.0], [10.0, -3.0]],
+            1e-9,
+        );
+    }
+
+    #[test]
+    fn polyline_is_open_and_keeps_its_ends() {
+        let curve = read(
+            r#"<polyline points="0,0 10,0 10,10 20,10" fill="none" stroke="black"/>"#,
+            None,
+        )
+        .unwrap();
+        let expected = [[0.0, 0.0], [10.0, 0.0], [10.0, -10.0], [20.0, -10.0]];
+        assert_traces_open(&curve.points, &expected, 1e-9);
+        assert_eq!(curve.points[0], [0.0, 0.0]);
+        assert_eq!(curve.points[SVG_SAMPLES - 1], [20.0, -10.0]);
+    }
+
+    #[test]
+    fn ellipse_and_circle_are_closed_and_on_the_curve() {
+        // usvg replaces each quarter of an ellipse by one cubic Bezier (kurbo, tolerance 0.1
+        // user units): radial error up to about 2.7e-4 of the radius, so the ellipse equation
+        // is off by up to about 5.4e-4. The 64 samples per cubic joined by chords, which the
+        // resampling interpolates, add at most (pi/2/64)^2/4 = 1.5e-4. An equation within
+        // 1e-6 cannot hold after that approximation; 1e-3 still catches any misplaced centre,
+        // radius, transform or flip (those are off by order 1).
+        let tolerance = 1e-3;
+        let curve = read(r#"<ellipse cx="30" cy="20" rx="25" ry="10"/>"#, None).unwrap();
+        let p = &curve.points;
+        assert_eq!(p.len(), SVG_SAMPLES);
+        assert!(detect_closed(p).closed);
+        assert_ne!(p[0], p[SVG_SAMPLES - 1]);
+        let mut worst: f64 = 0.0;
+        for q in p {
+            // Undo the flip: SVG y = -y.
+            let (u, v) = ((q[0] - 30.0) / 25.0, (-q[1] - 20.0) / 10.0);
+            worst = worst.max((u * u + v * v - 1.0).abs());
+        }
+        assert!(worst <= tolerance, "ellipse equation off by {worst}");
+        // The whole ellipse, not an arc of it: every quadrant is reached.
+        let (min_x, max_x) = p
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), q| (a.min(q[0]), b.max(q[0])));
+        let (min_y, max_y) = p
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), q| (a.min(q[1]), b.max(q[1])));
+        assert!((min_x - 5.0).abs() < 0.01 && (max_x - 55.0).abs() < 0.01);
+        assert!((min_y + 30.0).abs() < 0.01 && (max_y + 10.0).abs() < 0.01);
+        // Ramanujan's perimeter.
+        let (a, b) = (25.0, 10.0);
+        let h = ((a - b) / (a + b)) * ((a - b) / (a + b));
+        let perimeter = PI * (a + b) * (1.0 + 3.0 * h / (10.0 + (4.0 - 3.0 * h).sqrt()));
+        let found = arc_length(p, true);
+        assert!(
+            ((found - perimeter) / perimeter).abs() < tolerance,
+            "{found}"
+        );
+
+        // A circle under a transform: radius 5 scaled to 10, centre moved to (100, 0).
+        let curve = read(
+            r#"<g transform="translate(100 0) scale(2)"><circle cx="0" cy="0" r="5"/></g>"#,
+            None,
+        )
+        .unwrap();
+        assert!(detect_closed(&curve.points).closed);
+        for q in &curve.points {
+            let r = (q[0] - 100.0).hypot(q[1]);
+            assert!(((r / 10.0).powi(2) - 1.0).abs() <= tolerance, "{q:?}");
+        }
+    }
+
+    #[test]
+    fn rect_is_a_closed_rectangle() {
+        let curve = read(r#"<rect x="5" y="10" width="20" height="8"/>"#, None).unwrap();
+        let p = &curve.points;
+        assert_eq!(p.len(), SVG_SAMPLES);
+        assert!(detect_closed(p).closed);
+        assert_ne!(p[0], p[SVG_SAMPLES - 1]);
+        let outline = [
+            [5.0, -10.0],
+            [25.0, -10.0],
+            [25.0, -18.0],
+            [5.0, -18.0],
+            [5.0, -10.0],
+        ];
+        for &q in p {
+            assert!(distance_to_polyline(q, &outline) < 1e-9, "{q:?}");
+        }
+        // Sides hit exactly, corners cut by at most a spacing.
+        let spacing = 56.0 / SVG_SAMPLES as f64;
+        assert!(p.iter().any(|q| q[0] == 5.0) && p.iter().any(|q| q[0] == 25.0));
+        assert!(p.iter().any(|q| q[1] == -10.0) && p.iter().any(|q| q[1] == -18.0));
+        let length = arc_length(p, true);
+        assert!(
+            length <= 56.0 + 1e-9 && length >= 56.0 - 4.0 * spacing,
+            "{length}"
+        );
+        for corner in &outline[..4] {
+            assert!(p.iter().any(|&q| near(q, *corner, spacing)), "{corner:?}");
+        }
+
+        // Rounded corners: 2 (w + h) - 8 r + 2 pi r.
+        let curve = read(r#"<rect x="0" y="0" width="20" height="10" rx="3"/>"#, None).unwrap();
+        let expected = 60.0 - 24.0 + 6.0 * PI;
+        let found = arc_length(&curve.points, true);
+        assert!(
+            ((found - expected) / expected).abs() < 1e-3,
+            "{found} vs {expected}"
+        );
+    }
+
+    #[test]
+    fn other_basic_shapes() {
+        // polygon: closed, on its outline.
+        let curve = read(r#"<polygon points="0,0 10,0 0,10"/>"#, None).unwrap();
+        assert!(detect_closed(&curve.points).closed);
+        let outline = [[0.0, 0.0], [10.0, 0.0], [0.0, -10.0], [0.0, 0.0]];
+        for &q in &curve.points {
+            assert!(distance_to_polyline(q, &outline) < 1e-9, "{q:?}");
+        }
+        // A line has two distinct points, too few for a curve (as "M0 0 L10 0" is).
+        let e = read(
+            r#"<line x1="0" y1="0" x2="10" y2="0" stroke="black"/>"#,
+            None,
+        )
+        .unwrap_err();
+        assert!(matches!(e, Error::TooFewPoints { distinct: 2, .. }), "{e}");
+    }
+
+    const PICK: &str = r#"<path id="first" d="M0 0 L1 0 L1 1"/>
+        <g id="pair" transform="translate(100,0)">
+          <path d="M0 0 L10 0"/><path id="inner" d="M0 10 L10 10 L10 20"/>
+        </g>
+        <path id="wanted" d="M0 0 L99 0 L99 99"/>
+        <defs><linearGradient id="shade"/></defs><text id="label">A</text>"#;
+
+    #[test]
+    fn picks_the_element_with_the_id() {
+        let first = read(PICK, None).unwrap();
+        assert_eq!(first.points[SVG_SAMPLES - 1], [1.0, -1.0]);
+        let wanted = read(PICK, Some("wanted")).unwrap();
+        assert_traces_open(
+            &wanted.points,
+            &[[0.0, 0.0], [99.0, 0.0], [99.0, -99.0]],
+            1e-9,
+        );
+        // A path inside a group keeps the group's transform.
+        let inner = read(PICK, Some("inner")).unwrap();
+        assert_traces_open(
+            &inner.points,
+            &[[100.0, -10.0], [110.0, -10.0], [110.0, -20.0]],
+            1e-9,
+        );
+        // A group: its paths joined in order, the jump a straight segment.
+        let pair = read(PICK, Some("pair")).unwrap();
+        assert_traces_open(
+            &pair.points,
+            &[
+                [100.0, 0.0],
+                [110.0, 0.0],
+                [100.0, -10.0],
+                [110.0, -10.0],
+                [110.0, -20.0],
+            ],
+            1e-9,
+        );
+        // <use>: the referenced shape where the <use> puts it; not drawn in <defs> itself.
+        let used = r##"<defs><path id="shape" d="M0 0 L4 0 L4 4"/></defs>
+            <use id="copy" href="#shape" x="5" y="1"/>"##;
+        let copy = read(used, Some("copy")).unwrap();
+        assert_traces_open(&copy.points, &[[5.0, -1.0], [9.0, -1.0], [9.0, -5.0]], 1e-9);
+        assert_eq!(read(used, None).unwrap(), copy);
+    }
+
+    #[test]
+    fn missing_id_names_it_and_lists_the_ids() {
+        let e = read(PICK, Some("nope")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.svg: no SVG element with id \"nope\" (ids present: first, pair, inner, wanted)"
+        );
+        assert!(
+            matches!(&e, Error::SvgIdNotFound { id, ids, .. } if id == "nope" && ids.len() == 4)
+        );
+        // Present but drawing nothing: said so, with the tag.
+        for (id, tag) in [("shade", "linearGradient"), ("label", "text")] {
+            let e = read(PICK, Some(id)).unwrap_err();
+            assert!(
+                matches!(&e, Error::SvgIdNotDrawn { element, ids, .. } if element == tag && ids.len() == 4),
+                "{e}"
+            );
+            assert!(e.to_string().contains(&format!("<{tag}>")), "{e}");
+        }
+        // No ids at all.
+        let e = read(r#"<path d="M0 0 L1 0 L1 1"/>"#, Some("x")).unwrap_err();
+        assert!(e.to_string().ends_with("(ids present: none)"), "{e}");
+    }
+
+    #[test]
+    fn physical_sizes_give_points_in_that_unit() {
+        let svg = |size: &str, body: &str| {
+            format!(r#"<svg xmlns="http://www.w3.org/2000/svg" {size}>{body}</svg>"#)
+        };
+        let text = svg(
+            r#"width="50mm" height="20mm" viewBox="0 0 100 40""#,
+            r#"<path d="M0 0 L100 0 L100 40"/>"#,
+        );
+        let curve = read_doc(&text, None).unwrap();
+        let units = curve.units.clone().unwrap();
+        assert_eq!(units.unit, "mm");
+        assert!((units.per_user_unit - 0.5).abs() < 1e-6, "{units:?}");
+        // f32 page size in usvg: 50 mm is 188.97638 px.
+        assert_traces_open(
+            &curve.points,
+            &[[0.0, 0.0], [50.0, 0.0], [50.0, -20.0]],
+            1e-4,
+        );
+        let width = curve.points.iter().fold(0.0f64, |m, p| m.max(p[0]));
+        assert!((width - 50.0).abs() < 1e-4, "{width}");
+
+        // Whatever the viewBox: page coordinates, from the top-left corner.
+        let text = svg(
+            r#"width="50mm" height="20mm" viewBox="-50 -20 100 40""#,
+            r#"<path d="M-50 -20 L50 -20 L50 20"/>"#,
+        );
+        let curve = read_doc(&text, None).unwrap();
+        assert_traces_open(
+            &curve.points,
+            &[[0.0, 0.0], [50.0, 0.0], [50.0, -20.0]],
+            1e-4,
+        );
+
+        // Inches; points (96 px = 72 pt) without a viewBox, where a user unit is a px.
+        let text = svg(
+            r#"width="2in" height="1in" viewBox="0 0 200 100""#,
+            r#"<path d="M0 0 L200 0 L200 100"/>"#,
+        );
+        let curve = read_doc(&text, None).unwrap();
+        let units = curve.units.clone().unwrap();
+        assert_eq!(units.unit, "in");
+        assert!((units.per_user_unit - 0.01).abs() < 1e-8, "{units:?}");
+        assert_traces_open(&curve.points, &[[0.0, 0.0], [2.0, 0.0], [2.0, -1.0]], 1e-6);
+        let text = svg(
+            r#"width="100pt" height="50pt""#,
+            r#"<path d="M0 0 L96 0 L96 48"/>"#,
+        );
+        let curve = read_doc(&text, None).unwrap();
+        let units = curve.units.clone().unwrap();
+        assert_eq!(units.unit, "pt");
+        assert!((units.per_user_unit - 0.75).abs() < 1e-8, "{units:?}");
+        assert_traces_open(
+            &curve.points,
+            &[[0.0, 0.0], [72.0, 0.0], [72.0, -36.0]],
+            1e-4,
+        );
+    }
+
+    #[test]
+    fn unitless_sizes_keep_user_units() {
+        let body = r#"<path d="M10 10 L110 10 L110 50"/>"#;
+        let expected = [[10.0, -10.0], [110.0, -10.0], [110.0, -50.0]];
+        for size in [
+            r#"width="200px" height="80px" viewBox="0 0 100 40""#,
+            r#"width="200" height="80" viewBox="0 0 100 40""#,
+            // Aspect ratios that differ: centred (meet), cut (slice) or stretched (none).
+            r#"width="300" height="80" viewBox="0 0 100 40""#,
+            r#"width="300" height="80" viewBox="0 0 100 40" preserveAspectRatio="xMaxYMin slice""#,
+            r#"width="300" height="80" viewBox="0 0 100 40" preserveAspectRatio="none""#,
+            r#"viewBox="10 10 100 40""#,
+            r#"width="100%" height="100%" viewBox="5 5 100 40""#,
+            r#"width="120" height="60""#,
+            "",
+        ] {
+            let text = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" {size}>{body}</svg>"#);
+            let curve = read_doc(&text, None).unwrap();
+            assert_eq!(curve.units, None, "{size}");
+            assert_traces_open(&curve.points, &expected, 1e-4);
+        }
+        // Mixed physical and px: not physical.
+        let text = r#"<svg width="50mm" height="80px" viewBox="0 0 100 40"><path d="M0 0 L1 0 L1 1"/></svg>"#;
+        assert_eq!(read_doc(text, None).unwrap().units, None);
+    }
+
+    #[test]
+    fn malformed_documents_are_errors() {
+        for text in [
+            "<svg><path d='M0 0 L10 0 L10 10'/>",
+            "<svg><path d='M0 0 L10 0 L10 10'></svg>",
+            "not XML at all",
+            "<svg><path d=M0/></svg>",
+        ] {
+            let e = read_doc(text, None).unwrap_err();
+            assert!(matches!(e, Error::SvgDocument { .. }), "{text}: {e}");
+            let message = e.to_string();
+            assert!(
+                message.starts_with("t.svg: cannot read the SVG document: ") && message.len() > 40,
+                "{message}"
+            );
+        }
+        // usvg's own refusal: a zero width.
+        let e = read_doc(
+            r#"<svg width="0" height="10"><path d="M0 0 L1 0 L1 1"/></svg>"#,
+            None,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("invalid size"), "{e}");
+        // Well-formed XML but not SVG.
+        for (text, root) in [
+            ("<html/>", "<html>"),
+            (
+                "<a:svg xmlns:a='urn:x'><a:path d='M0 0 L1 0 L1 1'/></a:svg>",
+                "<svg> in namespace urn:x",
+            ),
+        ] {
+            let e = read_doc(text, None).unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "t.svg: cannot read the SVG document: the root element is {root}, not SVG's <svg>"
+                )
+            );
+        }
+        // SVG, but no shape.
+        for text in ["<svg/>", "<svg><text>A</text></svg>"] {
+            assert!(
+                matches!(read_doc(text, None).unwrap_err(), Error::SvgNoPath { .. }),
+                "{text}"
+            );
+        }
+        // Bad path data in a document: an error naming the path and the character, not a
+        // curve cut short where a browser would stop drawing.
+        let e = read(r#"<path id="p" d="M0 0 L10 0 L10 10 R 5 5"/>"#, None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.svg <path id=\"p\">: unsupported SVG path command 'R' at character 19 of the path data"
+        );
+        let e = read(r#"<path d="M0 0 L10 0"/><path d="M0 0 Q"/>"#, None).unwrap_err();
+        assert!(e.to_string().starts_with("t.svg <path> number 2: "), "{e}");
+        assert!(matches!(
+            read_doc(" \n", None).unwrap_err(),
+            Error::Empty { .. }
+        ));
+    }
+
+    const ENTITY_PATH: &str = r#"<?xml version="1.0"?>
+        <!DOCTYPE svg [<!ENTITY p "<path d='M0 0 L5 0 L5 5'/>">]>
+        <svg><rect width="9" height="9"/>&p;<path d='M0 0 L1 0 L1 1'/></svg>"#;
+
+    #[test]
+    fn odd_documents_do_not_panic() {
+        let nested = |depth: usize| {
+            format!(
+                "<svg>{}<path d='M0 0 L1 0 L1 1'/>{}</svg>",
+                r#"<g transform="translate(1 0)">"#.repeat(depth),
+                "</g>".repeat(depth)
+            )
+        };
+        // Deeper than usvg's limit (1024 levels): its error, not a stack overflow.
+        let deep = nested(3000);
+        assert!(matches!(
+            read_doc(&deep, None).unwrap_err(),
+            Error::SvgDocument { .. }
+        ));
+        // Within it: every level's transform applied.
+        let curve = read_doc(&nested(1000), None).unwrap();
+        assert!(
+            near(curve.points[0], [1000.0, 0.0], 1e-9),
+            "{:?}",
+            curve.points[0]
+        );
+        let laughs = r#"<?xml version="1.0"?><!DOCTYPE svg [<!ENTITY a "aaaaaaaaaa">
+            <!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;&a;&a;"><!ENTITY c "&b;&b;&b;&b;&b;&b;&b;&b;&b;&b;">
+            <!ENTITY d "&c;&c;&c;&c;&c;&c;&c;&c;&c;&c;"><!ENTITY e "&d;&d;&d;&d;&d;&d;&d;&d;&d;&d;">
+            <!ENTITY f "&e;&e;&e;&e;&e;&e;&e;&e;&e;&e;"><!ENTITY g "&f;&f;&f;&f;&f;&f;&f;&f;&f;&f;">]>
+            <svg><text>&g;</text></svg>"#;
+        let documents = [
+            deep.as_str(),
+            laughs,
+            r##"<svg><use id="u" href="#u"/><path d="M0 0 L1 0 L1 1"/></svg>"##,
+            r#"<svg><image href="/dev/zero" width="10" height="10"/><path d="M0 0 L1 0 L1 1"/></svg>"#,
+            r#"<svg><path d="M0 0 L1e39 0 L1e39 1e39"/></svg>"#,
+            r#"<svg><path d="M0 0 L1e30 0 L1e30 1e30" transform="scale(1e30)"/></svg>"#,
+            r#"<svg><path d="M0 0 L1 0 L1 1" transform="scale(0)"/></svg>"#,
+            r#"<svg><path d="M0 0 L1 0 L1 1" transform="matrix(NaN 0 0 1 0 0)"/></svg>"#,
+            r#"<svg><path d="M0 0 L nonsense"/></svg>"#,
+            r#"<svg viewBox="0 0 0 0" width="-5mm"><path d="M0 0 L1 0 L1 1"/></svg>"#,
+            r#"<svg width="1e-40mm" height="1e40mm" viewBox="0 0 1 1"><path d="M0 0 L1 0 L1 1"/></svg>"#,
+            r#"<svg><circle r="-1"/><ellipse rx="1e-45" ry="1"/><rect width="1" height="0"/></svg>"#,
+            r#"<svg><polyline points="1"/><polygon points="0,0 1,1 NaN"/></svg>"#,
+            "<svg><path d='M0 0 L1 0 L1 1' style='display:none'/></svg>",
+            "<a:svg xmlns:a='urn:other'><a:path d='M0 0 L1 0 L1 1'/></a:svg>",
+            ENTITY_PATH,
+            "<svg><path d='M0 0 L1 0 L1 1'/><path id='' d='M5 5 L6 5 L6 6'/></svg>",
+        ];
+        for text in documents {
+            for id in [None, Some("u"), Some("")] {
+                let _ = read_doc(text, id);
+            }
+        }
+        // Beside a self-referencing <use> and an image of /dev/zero (never read), the path.
+        for text in &documents[2..4] {
+            assert!(read_doc(text, None).is_ok(), "{text}");
+        }
+        // A <path> from an entity is not tagged (its text is in the DTD); the next one is.
+        let curve = read_doc(ENTITY_PATH, None).unwrap();
+        assert_traces_open(&curve.points, &[[0.0, 0.0], [1.0, 0.0], [1.0, -1.0]], 1e-9);
+        // An empty id names nothing (usvg gives id-less nodes the id "").
+        let e = read_doc(documents[documents.len() - 1], Some("")).unwrap_err();
+        assert!(matches!(e, Error::SvgIdNotFound { .. }), "{e}");
+    }
+
+    #[test]
+    fn default_pick_is_the_first_path_element() {
+        // A page background first, as in LinkSmith's solution pictures.
+        let curve = read(
+            r#"<defs><pattern id="hatch" width="1" height="1"><line x2="1" stroke="black"/></pattern></defs>
+               <rect fill="white" width="100" height="50"/>
+               <g class="paths" fill="none"><path stroke="black" d="M0 0 L10 0 L10 10"/></g>"#,
+            None,
+        )
+        .unwrap();
+        assert_traces_open(
+            &curve.points,
+            &[[0.0, 0.0], [10.0, 0.0], [10.0, -10.0]],
+            1e-9,
+        );
+        // Not a path in <defs>, nor a hidden one; a later shape does not count either.
+        let curve = read(
+            r#"<defs><path d="M0 0 L99 0 L99 99"/></defs><circle r="3"/>
+               <path d="M0 0 L7 0 L7 7" display="none"/><path d="M1 1 L2 1 L2 2"/><rect width="9" height="9"/>"#,
+            None,
+        )
+        .unwrap();
+        assert_traces_open(
+            &curve.points,
+            &[[1.0, -1.0], [2.0, -1.0], [2.0, -2.0]],
+            1e-9,
+        );
+        // An id that looks like the tags added to find <path> elements changes nothing.
+        let curve = read(
+            r#"<rect id="linksmith-path-0" width="9" height="9"/><rect id="__linksmith-path-0" width="9" height="9"/>
+               <path d="M1 1 L2 1 L2 2"/>"#,
+            None,
+        )
+        .unwrap();
+        assert_traces_open(
+            &curve.points,
+            &[[1.0, -1.0], [2.0, -1.0], [2.0, -2.0]],
+            1e-9,
+        );
+        // No <path>: the first shape.
+        let curve = read(
+            r#"<circle cx="50" r="3"/><polyline points="0,0 1,0 1,1"/>"#,
+            None,
+        )
+        .unwrap();
+        assert!(
+            curve
+                .points
+                .iter()
+                .all(|p| ((p[0] - 50.0).hypot(p[1]) - 3.0).abs() < 3e-3)
+        );
     }
 
     #[test]
