@@ -143,18 +143,22 @@ impl Retrievers {
             default_index_dir(atlas.dir(), &model.fingerprint, IndexSource::default())
         });
         if !dir.join(HEADER_FILE).exists() && self.build_missing_index && self.index.is_none() {
-            progress(Progress::Note(format!(
-                "building the embedding index of the default atlas in {} (once)",
-                dir.display()
-            )));
-            build_index_with_progress(
-                atlas,
-                &model,
-                &dir,
-                IndexOptions::default(),
-                progress,
-                cancel,
-            )?;
+            // Another run may be building it: wait for it, then use what it built.
+            let _lock = lock_index_dir(&dir, progress)?;
+            if !dir.join(HEADER_FILE).exists() {
+                progress(Progress::Note(format!(
+                    "building the embedding index of the default atlas in {} (once)",
+                    dir.display()
+                )));
+                build_unlocked(
+                    atlas,
+                    &model,
+                    &dir,
+                    IndexOptions::default(),
+                    progress,
+                    cancel,
+                )?;
+            }
         }
         Ok(LearnedRetriever::open(
             model.encoder,
@@ -166,8 +170,36 @@ impl Retrievers {
 }
 
 /// Builds the embedding index of `atlas` in `dir` with `model`, reporting a stage named
-/// "index" (one unit per mechanism).
+/// "index" (one unit per mechanism). Holds the index directory's lock, so two builds of one
+/// index never write the same files at once.
 pub fn build_index_with_progress(
+    atlas: &Atlas,
+    model: &LoadedModel,
+    dir: &Path,
+    options: IndexOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<()> {
+    let _lock = lock_index_dir(dir, progress)?;
+    build_unlocked(atlas, model, dir, options, progress, cancel)
+}
+
+/// The lock of an index directory ([`linksmith_atlas::DirLock`]), with a note while waiting.
+fn lock_index_dir(
+    dir: &Path,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> anyhow::Result<linksmith_atlas::DirLock> {
+    Ok(linksmith_atlas::DirLock::acquire(dir, &|lock| {
+        progress(Progress::Note(format!(
+            "waiting for another run to finish with {} (lock {})",
+            dir.display(),
+            lock.display()
+        )))
+    })?)
+}
+
+/// [`build_index_with_progress`] with the lock already held.
+fn build_unlocked(
     atlas: &Atlas,
     model: &LoadedModel,
     dir: &Path,

@@ -232,3 +232,54 @@ fn a_damaged_atlas_is_refused_with_the_file_named() {
         std::fs::write(&path, &original).unwrap();
     }
 }
+
+/// Regression: several runs on an open target with no embedding index yet: one built it and
+/// the others fell back to the exact retriever (or failed on a half-written file). With the
+/// index directory's lock they wait for the build and all use the learned retriever.
+#[test]
+fn concurrent_runs_build_the_missing_index_once_and_all_use_it() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path().join("atlas");
+    let options = GenerateOptions {
+        count: 400,
+        seed: 9,
+        joints: 5..=7,
+        ..Default::default()
+    };
+    generate(&dir, &options, &|_| {}, &AtomicBool::new(false)).unwrap();
+    let atlas = Atlas::open(&dir).unwrap();
+    let notes = Mutex::new(Vec::new());
+    let names: Vec<String> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..3)
+            .map(|_| {
+                scope.spawn(|| {
+                    let retrievers = Retrievers::new(Mode::Auto, None, None, true);
+                    let record = |event: Progress| {
+                        if let Progress::Note(note) = event {
+                            notes.lock().unwrap().push(note);
+                        }
+                    };
+                    retrievers
+                        .for_target(&atlas, false, &record, &AtomicBool::new(false))
+                        .unwrap()
+                        .name()
+                        .to_string()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(
+        names,
+        ["learned", "learned", "learned"],
+        "{:?}",
+        notes.lock().unwrap()
+    );
+    let builds = notes
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|n| n.starts_with("building the embedding index"))
+        .count();
+    assert_eq!(builds, 1, "{:?}", notes.lock().unwrap());
+}
