@@ -71,6 +71,22 @@ pub enum Error {
         /// The offending value as text.
         text: String,
     },
+    /// A coordinate so large that distances between points would overflow.
+    #[error(
+        "{source_name}:{line}:{column}: {value:e} is too large (coordinates must lie within +-{max:e}, or distances overflow); scale the curve down"
+    )]
+    TooLarge {
+        /// File name or other label of the input.
+        source_name: String,
+        /// 1-based line (for parsed formats without lines, the 1-based point index).
+        line: usize,
+        /// 1-based column (1 = x, 2 = y where the format has no columns).
+        column: usize,
+        /// The value.
+        value: f64,
+        /// The largest magnitude accepted.
+        max: f64,
+    },
     /// A row has the wrong number of cells.
     #[error(
         "{source_name}:{line}:{column}: expected 2 values (x, y) per row, found {found}: {row:?}"

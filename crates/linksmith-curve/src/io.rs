@@ -95,7 +95,12 @@ pub fn read_curve_with(path: impl AsRef<Path>, options: &ReadOptions) -> Result<
     })
 }
 
-/// Checks a point list: non-empty, finite, positive length, at least 3 distinct points.
+/// Largest coordinate accepted: squared distances between such points stay far from
+/// overflow (a circle of radius 1e300 gave infinite arc lengths and null distances).
+pub const MAX_COORDINATE: f64 = 1e100;
+
+/// Checks a point list: non-empty, finite, within [`MAX_COORDINATE`], positive length, at
+/// least 3 distinct points.
 pub fn validate(points: &[[f64; 2]], source_name: &str) -> Result<()> {
     let Some(&first) = points.first() else {
         return Err(Error::Empty {
@@ -110,6 +115,15 @@ pub fn validate(points: &[[f64; 2]], source_name: &str) -> Result<()> {
                     line: i + 1,
                     column: c + 1,
                     text: format!("{v}"),
+                });
+            }
+            if v.abs() > MAX_COORDINATE {
+                return Err(Error::TooLarge {
+                    source_name: source_name.to_string(),
+                    line: i + 1,
+                    column: c + 1,
+                    value: *v,
+                    max: MAX_COORDINATE,
                 });
             }
         }
@@ -234,6 +248,15 @@ pub fn parse_csv(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
                     text: cell.text.to_string(),
                 });
             }
+            if value.abs() > MAX_COORDINATE {
+                return Err(Error::TooLarge {
+                    source_name: source_name.to_string(),
+                    line,
+                    column: cell.column,
+                    value,
+                    max: MAX_COORDINATE,
+                });
+            }
             *slot = value;
         }
         points.push(point);
@@ -340,6 +363,19 @@ mod tests {
         );
         let no_header = parse_csv("1e-3,2\n-1,.5\n3,4", "t").unwrap();
         assert_eq!(no_header[0], [1e-3, 2.0]);
+    }
+
+    /// Regression: a circle of radius 1e300 gave infinite arc lengths and null distances.
+    #[test]
+    fn coordinates_too_large_for_distances_are_named() {
+        let e = parse_csv("# big\n0,0\n1e300,0\n0,1", "t.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.csv:3:1: 1e300 is too large (coordinates must lie within +-1e100, or distances overflow); scale the curve down"
+        );
+        let e = parse_json("[[0,0],[1,-2e150],[0,1]]", "t.json").unwrap_err();
+        assert!(e.to_string().contains("-2e150 is too large"), "{e}");
+        assert!(parse_csv("0,0\n1e99,0\n0,1", "t.csv").is_ok());
     }
 
     #[test]

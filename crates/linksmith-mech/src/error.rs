@@ -37,6 +37,20 @@ pub enum Error {
     LengthMismatch { positions: usize, ground: usize },
     #[error("joint {joint} has a non-finite coordinate ({value})")]
     NonFinite { joint: usize, value: f64 },
+    #[error(
+        "joint {joint} has coordinate {value:e}, beyond +-{max:e}: distances between joints would overflow; scale the mechanism down"
+    )]
+    TooLarge { joint: usize, value: f64, max: f64 },
+    #[error(
+        "link {link} ({i}-{j}) is {length:.3e} long but joints lie up to {extent:.3e} from the origin: at that distance f64 keeps too few digits of the link's length; move the mechanism near the origin"
+    )]
+    PrecisionLost {
+        link: usize,
+        i: usize,
+        j: usize,
+        length: f64,
+        extent: f64,
+    },
     #[error("{role} refers to joint {joint}, but the mechanism has only joints 0..={last}")]
     UnknownJoint {
         role: String,

@@ -220,6 +220,9 @@ fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
+/// Largest coordinate accepted: squared distances of such points stay far from overflow.
+pub const MAX_COORDINATE: f64 = 1e100;
+
 fn validate(spec: &MechanismJson) -> Result<SolveOrder> {
     let n = spec.positions.len();
     if n == 0 {
@@ -241,6 +244,13 @@ fn validate(spec: &MechanismJson) -> Result<SolveOrder> {
         for &value in p {
             if !value.is_finite() {
                 return Err(Error::NonFinite { joint, value });
+            }
+            if value.abs() > MAX_COORDINATE {
+                return Err(Error::TooLarge {
+                    joint,
+                    value,
+                    max: MAX_COORDINATE,
+                });
             }
         }
     }
@@ -296,7 +306,19 @@ fn validate(spec: &MechanismJson) -> Result<SolveOrder> {
             return Err(Error::GroundLink { link, i, j });
         }
         let [x, y] = spec.positions[i];
-        if distance(spec.positions[i], spec.positions[j]) <= 1e-12 * extent {
+        let length = distance(spec.positions[i], spec.positions[j]);
+        if length <= 1e-12 * extent {
+            // A link that is not zero but lost to rounding far from the origin is another
+            // problem with another fix.
+            if length > 0.0 && length > 1e-12 * extent.min(1e3) {
+                return Err(Error::PrecisionLost {
+                    link,
+                    i,
+                    j,
+                    length,
+                    extent,
+                });
+            }
             return Err(Error::ZeroLength { link, i, j, x, y });
         }
         degree[i] += 1;
@@ -484,6 +506,29 @@ mod tests {
         let mut s = four_bar();
         s.positions[2][0] = f64::INFINITY;
         assert!(error_of(s).contains("joint 2 has a non-finite coordinate (inf)"));
+    }
+
+    /// Regressions: 1e200 coordinates were simulated into overflow ("LOCKS at angle 0"),
+    /// and a four-bar moved 1e15 from the origin was said to have a zero-length link.
+    #[test]
+    fn huge_or_far_coordinates_are_named() {
+        let mut s = four_bar();
+        s.positions[2][0] = 1e200;
+        let e = error_of(s);
+        assert!(
+            e.contains("joint 2 has coordinate 1e200, beyond +-1e100"),
+            "{e}"
+        );
+        let mut s = four_bar();
+        for p in &mut s.positions {
+            p[0] += 1e15;
+        }
+        let e = error_of(s);
+        assert!(
+            e.contains("long but joints lie up to 1.000e15 from the origin"),
+            "{e}"
+        );
+        assert!(!e.contains("zero length"), "{e}");
     }
 
     #[test]
