@@ -28,6 +28,14 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Design mechanisms whose chosen joint traces a target curve.
+    #[command(after_help = "Examples:
+  linksmith synth --target examples/heart.csv
+      best five solutions within the default limits (5x the target's box, 10 degrees
+      from a dead centre); pictures and mechanism files in linksmith-out/heart/
+  linksmith synth --target drawing.svg --path-id guide --front --report run.html
+      the SVG element with id \"guide\"; also the best four-bar, six-bar, ...; an HTML report
+  linksmith synth --target stroke.csv --open --max-joints 7 --units mm --json > out.json
+      an open stroke, six-bars at most, in millimetres, machine-readable")]
     Synth(cmd::synth::Args),
     /// Run synthesis on every curve of a benchmark suite and print the paper-style table.
     Eval(cmd::eval::Args),

@@ -15,51 +15,55 @@ use crate::util::{cancel_flag, print_json};
 pub struct Args {
     /// Target curve: CSV (x,y), JSON ([[x,y],...] or {"points": ...}) or an SVG document
     /// (transforms applied; paths, polylines, polygons, ellipses, circles, rects).
-    #[arg(long)]
+    #[arg(help_heading = "Target", long)]
     pub target: PathBuf,
     /// SVG targets: the element with this id (default: the first path drawn).
-    #[arg(long, value_name = "ID")]
+    #[arg(help_heading = "Target", long, value_name = "ID")]
     pub path_id: Option<String>,
     /// Atlas directory (default: the cached default atlas, built on first use).
-    #[arg(long)]
+    #[arg(help_heading = "Atlas and retrieval", long)]
     pub atlas: Option<PathBuf>,
     /// Mechanisms in the default atlas when it has to be built.
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(
+        help_heading = "Atlas and retrieval",
+        long,
+        default_value_t = 1_000_000
+    )]
     pub atlas_size: usize,
     /// Output directory for pictures and mechanism files
     /// (default ./linksmith-out/<target name>/).
-    #[arg(long)]
+    #[arg(help_heading = "Output", long)]
     pub out: Option<PathBuf>,
     /// Print the solutions as JSON on stdout.
-    #[arg(long)]
+    #[arg(help_heading = "Output", long)]
     pub json: bool,
     /// Treat the target as an open stroke (default: detected from the gap between its ends).
-    #[arg(long, conflicts_with = "closed")]
+    #[arg(help_heading = "Target", long, conflicts_with = "closed")]
     pub open: bool,
     /// Treat the target as a closed loop.
-    #[arg(long)]
+    #[arg(help_heading = "Target", long)]
     pub closed: bool,
     /// Distinct solutions to return [default: 5].
-    #[arg(long)]
+    #[arg(help_heading = "Output", long)]
     pub solutions: Option<usize>,
     /// Harmonics kept when smoothing the retrieval query (0: no smoothing).
-    #[arg(long, default_value_t = 7)]
+    #[arg(help_heading = "Target", long, default_value_t = 7)]
     pub harmonics: usize,
     /// Write a self-contained HTML report of the run (target, candidates, objective
     /// histories, animated solutions, settings and timings) to this file.
-    #[arg(long)]
+    #[arg(help_heading = "Output", long)]
     pub report: Option<PathBuf>,
     /// Return only solutions that can be built from flat bars in layers: solutions are
     /// checked best first (final optimised positions) and the best buildable ones kept.
-    #[arg(long)]
+    #[arg(help_heading = "Constraints", long)]
     pub manufacturable: bool,
     /// With `--manufacturable` (implied): only solutions needing at most this many layers.
-    #[arg(long)]
+    #[arg(help_heading = "Constraints", long)]
     pub max_layers: Option<usize>,
     /// Units of the target's coordinates (mm, cm, m, in, ...), written into every solution
     /// (`"units"`) and used by `linksmith build` [default: an SVG document's own (its width
     /// in mm, in, ...), else unitless].
-    #[arg(long)]
+    #[arg(help_heading = "Target", long)]
     pub units: Option<String>,
     #[command(flatten)]
     pub knobs: Knobs,
@@ -71,79 +75,85 @@ pub struct Args {
 pub struct Knobs {
     /// `default` (deeper refinement, the benchmark-winning settings) or `reference` (the
     /// LInK reference's schedule: keep 30, 150 iterations, OD weight 0.25, plain Chamfer).
-    #[arg(long, default_value = "default", value_parser = ["default", "reference"])]
+    #[arg(help_heading = "Effort", long, default_value = "default", value_parser = ["default", "reference"])]
     pub preset: String,
-    /// Only mechanisms with at most this many joints. `eval` accepts it several times
-    /// (`--max-joints 7 --max-joints 11`) and runs the suite once per limit.
-    #[arg(long, action = clap::ArgAction::Append)]
+    /// Only mechanisms with at most this many joints: 5 is a four-bar with a coupler point,
+    /// 7 a six-bar, 9 an eight-bar (each extra dyad adds two joints). `eval` accepts it several times (`--max-joints 7 --max-joints 11`) and
+    /// runs the suite once per limit.
+    #[arg(help_heading = "Constraints", long, action = clap::ArgAction::Append)]
     pub max_joints: Vec<usize>,
     /// Candidates taken from retrieval [default: 1500].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub retrieve: Option<usize>,
     /// Candidates kept after re-ranking; all get stage-1 refinement [default: 300].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub rerank: Option<usize>,
     /// BFGS iterations in stage 1 [default: 10].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub stage1_iterations: Option<usize>,
     /// Crank samples in stage 1 [default: 200].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub stage1_steps: Option<usize>,
     /// Candidates kept for stage 2 [default: 60; reference 30].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub keep: Option<usize>,
     /// BFGS iterations in stage 2 [default: 500; reference 150].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub stage2_iterations: Option<usize>,
     /// Crank samples in stage 2; the final check always uses 2000 [default: 2000].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub stage2_steps: Option<usize>,
     /// Weight of the ordered distance in the objective [default: 5; reference 0.25].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub od_weight: Option<f64>,
     /// Chamfer smoothing of the objective, working frame [default: 0.003; reference 0].
-    #[arg(long)]
+    #[arg(help_heading = "Effort", long)]
     pub chamfer_smoothing: Option<f64>,
     /// Do not use mirror images of atlas mechanisms.
-    #[arg(long)]
+    #[arg(help_heading = "Atlas and retrieval", long)]
     pub no_mirror: bool,
     /// Retrieval: `exact` (FFT ordered distance over the whole atlas), `learned` (the
     /// contrastive model's embedding index) or `auto` (exact for closed targets, learned
     /// for open ones).
-    #[arg(long, default_value = "auto")]
+    #[arg(help_heading = "Atlas and retrieval", long, default_value = "auto")]
     pub retriever: Mode,
     /// Model directory for the learned retriever (default: the model built into linksmith).
-    #[arg(long)]
+    #[arg(help_heading = "Atlas and retrieval", long)]
     pub model: Option<PathBuf>,
     /// Embedding index of the learned retriever (default: inside the atlas directory, built
     /// on first use for the default atlas; `linksmith index` builds one for another atlas).
-    #[arg(long)]
+    #[arg(help_heading = "Atlas and retrieval", long)]
     pub index: Option<PathBuf>,
     /// 0: start from the retrieved mechanisms as they are; other values jitter the starts
     /// (deterministically), to explore other local optima.
-    #[arg(long, default_value_t = 0)]
+    #[arg(help_heading = "Effort", long, default_value_t = 0)]
     pub seed: u64,
     /// Smallest transmission angle in degrees (0..60) that any dyad may reach anywhere in the
     /// motion (0 = collinear links, a dead centre); every solution is certified to turn
     /// through its whole range in any case [default: 10].
-    #[arg(long, value_name = "DEG")]
+    #[arg(help_heading = "Constraints", long, value_name = "DEG")]
     pub min_transmission: Option<f64>,
     /// Largest extent: the box holding every joint over the whole motion has a diagonal at
     /// most K times the target's box diagonal [default: 5].
-    #[arg(long, value_name = "K", conflicts_with = "no_max_extent")]
+    #[arg(
+        help_heading = "Constraints",
+        long,
+        value_name = "K",
+        conflicts_with = "no_max_extent"
+    )]
     pub max_extent: Option<f64>,
     /// No limit on the extent.
-    #[arg(long)]
+    #[arg(help_heading = "Constraints", long)]
     pub no_max_extent: bool,
     /// Every fixed pivot inside this box, in the target's units: `x0,y0,x1,y1`.
-    #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = parse_box, allow_hyphen_values = true)]
+    #[arg(help_heading = "Constraints", long, value_name = "X0,Y0,X1,Y1", value_parser = parse_box, allow_hyphen_values = true)]
     pub ground_box: Option<[f64; 4]>,
     /// No link shorter than this, in the target's units.
-    #[arg(long, value_name = "L")]
+    #[arg(help_heading = "Constraints", long, value_name = "L")]
     pub min_link: Option<f64>,
     /// Also return the joints-versus-error front: the best verified solution at each joint
     /// count (best four-bar, six-bar, ...), from the same run.
-    #[arg(long)]
+    #[arg(help_heading = "Constraints", long)]
     pub front: bool,
 }
 
