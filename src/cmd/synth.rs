@@ -47,7 +47,7 @@ pub struct Args {
     #[arg(help_heading = "Output", long)]
     pub solutions: Option<usize>,
     /// Harmonics kept when smoothing the retrieval query (0: no smoothing).
-    #[arg(help_heading = "Target", long, default_value_t = 7)]
+    #[arg(help_heading = "Target", long, default_value_t = linksmith_curve::preprocess::DEFAULT_HARMONICS)]
     pub harmonics: usize,
     /// Write a self-contained HTML report of the run (target, candidates, objective
     /// histories, animated solutions, settings and timings) to this file.

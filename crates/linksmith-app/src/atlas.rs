@@ -7,6 +7,7 @@ use anyhow::Context;
 use linksmith_atlas::{Atlas, GenerateOptions, OpenOptions};
 
 use crate::Progress;
+use crate::progress::RunningTotal;
 
 /// Mechanisms in the default atlas.
 pub const DEFAULT_ATLAS_SIZE: usize = 1_000_000;
@@ -51,13 +52,8 @@ pub fn open_or_build_default_atlas(
         name: "atlas".into(),
         total: size,
     });
-    let reported = std::sync::atomic::AtomicUsize::new(0);
-    let on_event = |event: linksmith_atlas::GenerateProgress| {
-        let before = reported.swap(event.done, std::sync::atomic::Ordering::Relaxed);
-        if event.done > before {
-            progress(Progress::Advance(event.done - before));
-        }
-    };
+    let total = RunningTotal::new(progress);
+    let on_event = |event: linksmith_atlas::GenerateProgress| total.reach(event.done);
     match linksmith_atlas::generate(&dir, &default_atlas_options(size), &on_event, cancel) {
         Ok(_) => {}
         // Another process built it while this one waited for the directory's lock.

@@ -284,7 +284,12 @@ pub fn evaluate(
         let mut outcomes = Vec::new();
         for curve in &suite.curves {
             let started = Instant::now();
-            let target = Target::new(&curve.name, curve.points.clone(), curve.closed, 7)?;
+            let target = Target::new(
+                &curve.name,
+                curve.points.clone(),
+                curve.closed,
+                linksmith_curve::preprocess::DEFAULT_HARMONICS,
+            )?;
             let mut outcome = CurveOutcome {
                 curve: curve.name.clone(),
                 max_joints: limit,

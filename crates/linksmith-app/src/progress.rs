@@ -12,3 +12,49 @@ pub enum Progress {
     /// once", "using the exact retriever").
     Note(String),
 }
+
+/// Turns the running totals the algorithm crates report ("done so far") into
+/// [`Progress::Advance`] steps for the current stage.
+pub(crate) struct RunningTotal<'a> {
+    progress: &'a (dyn Fn(Progress) + Sync),
+    reported: std::sync::atomic::AtomicUsize,
+}
+
+impl<'a> RunningTotal<'a> {
+    pub(crate) fn new(progress: &'a (dyn Fn(Progress) + Sync)) -> Self {
+        Self {
+            progress,
+            reported: std::sync::atomic::AtomicUsize::new(0),
+        }
+    }
+
+    /// `done` units are finished in all.
+    pub(crate) fn reach(&self, done: usize) {
+        let before = self
+            .reported
+            .swap(done, std::sync::atomic::Ordering::Relaxed);
+        if done > before {
+            (self.progress)(Progress::Advance(done - before));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    #[test]
+    fn running_totals_become_steps() {
+        let events = Mutex::new(Vec::new());
+        let record = |event: Progress| events.lock().unwrap().push(event);
+        let total = RunningTotal::new(&record);
+        for done in [3, 3, 10, 12] {
+            total.reach(done);
+        }
+        assert_eq!(
+            *events.lock().unwrap(),
+            [3, 7, 2].map(Progress::Advance).to_vec()
+        );
+    }
+}

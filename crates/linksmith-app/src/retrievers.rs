@@ -12,6 +12,7 @@ use linksmith_learn::{Encoder, IndexSource, LearnedRetriever};
 use linksmith_retrieve::{ExactRetriever, Retriever};
 
 use crate::Progress;
+use crate::progress::RunningTotal;
 
 /// The shipped model (trained by `linksmith train` on the default atlas; see
 /// `models/README.md` at the workspace root).
@@ -211,13 +212,8 @@ fn build_unlocked(
         name: "index".into(),
         total: atlas.len(),
     });
-    let reported = std::sync::atomic::AtomicUsize::new(0);
-    let on_done = |done: usize| {
-        let before = reported.swap(done, std::sync::atomic::Ordering::Relaxed);
-        if done > before {
-            progress(Progress::Advance(done - before));
-        }
-    };
+    let total = RunningTotal::new(progress);
+    let on_done = |done: usize| total.reach(done);
     build_index(
         atlas,
         &model.encoder,
