@@ -27,6 +27,7 @@
 
 #![deny(missing_docs)]
 
+pub mod correlation;
 pub mod error;
 pub mod io;
 pub mod metrics;

@@ -23,10 +23,8 @@
 //! (Euclidean, not squared), with nearest neighbours from a uniform grid ([`NearestGrid`]).
 
 use std::f64::consts::PI;
-use std::sync::Arc;
 
-use rustfft::num_complex::Complex64;
-use rustfft::{Fft, FftPlanner};
+use crate::correlation::{Complex64, Correlator, FftEngine};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
@@ -470,12 +468,10 @@ pub fn ordered_distance_raw_grad(
 /// (no allocation per call).
 pub struct OrderedDistancePlan {
     n: usize,
-    forward: Arc<dyn Fft<f64>>,
-    inverse: Arc<dyn Fft<f64>>,
+    fft: Correlator,
     pub(crate) spectrum_a: Vec<Complex64>,
     pub(crate) spectrum_b: Vec<Complex64>,
     pub(crate) correlation: Vec<Complex64>,
-    scratch: Vec<Complex64>,
     /// `exp(2 pi i k / N)`.
     twiddle: Vec<Complex64>,
 }
@@ -498,24 +494,16 @@ impl OrderedDistancePlan {
                 reason: "an ordered-distance plan needs at least one point",
             });
         }
-        let mut planner = FftPlanner::<f64>::new();
-        let forward = planner.plan_fft_forward(n);
-        let inverse = planner.plan_fft_inverse(n);
-        let scratch_len = forward
-            .get_inplace_scratch_len()
-            .max(inverse.get_inplace_scratch_len());
         let zero = Complex64::new(0.0, 0.0);
         let twiddle = (0..n)
             .map(|k| Complex64::from_polar(1.0, 2.0 * PI * k as f64 / n as f64))
             .collect();
         Ok(Self {
             n,
-            forward,
-            inverse,
+            fft: Correlator::new(n),
             spectrum_a: vec![zero; n],
             spectrum_b: vec![zero; n],
             correlation: vec![zero; n],
-            scratch: vec![zero; scratch_len],
             twiddle,
         })
     }
@@ -543,10 +531,8 @@ impl OrderedDistancePlan {
         for (z, p) in self.spectrum_b.iter_mut().zip(b) {
             *z = Complex64::new(p[0] - cb[0], p[1] - cb[1]);
         }
-        self.forward
-            .process_with_scratch(&mut self.spectrum_a, &mut self.scratch);
-        self.forward
-            .process_with_scratch(&mut self.spectrum_b, &mut self.scratch);
+        self.fft.forward(&mut self.spectrum_a);
+        self.fft.forward(&mut self.spectrum_b);
     }
 
     /// After [`Self::load`]: `correlation[s] = sum_t conj(a~_t) b'_{(t+s) mod N}`, where
@@ -569,8 +555,7 @@ impl OrderedDistancePlan {
             };
             self.correlation[k] = a * b;
         }
-        self.inverse
-            .process_with_scratch(&mut self.correlation, &mut self.scratch);
+        self.fft.inverse(&mut self.correlation);
         let scale = 1.0 / n as f64;
         for z in &mut self.correlation {
             *z *= scale;
@@ -734,7 +719,7 @@ pub(crate) fn loop_window(
 
 /// Best window for one loop resolution `k`: `(raw, start, reversed)`.
 fn score_windows(
-    planner: &mut FftPlanner<f64>,
+    engine: &mut FftEngine,
     target: &[[f64; 2]],
     centre: [f64; 2],
     path: &[[f64; 2]],
@@ -742,8 +727,7 @@ fn score_windows(
 ) -> (f64, usize, bool) {
     let m = target.len();
     let samples = resample(path, k, true);
-    let fft = planner.plan_fft_forward(k);
-    let ifft = planner.plan_fft_inverse(k);
+    let mut fft = engine.correlator(k);
     let zero = Complex64::new(0.0, 0.0);
     // Centre on the target's mean to keep cancellation small.
     let mut za = vec![zero; k];
@@ -751,7 +735,7 @@ fn score_windows(
         *z = Complex64::new(p[0] - centre[0], p[1] - centre[1]);
     }
     let energy_a: f64 = za.iter().map(|z| z.norm_sqr()).sum();
-    fft.process(&mut za);
+    fft.forward(&mut za);
     let mut best = (f64::INFINITY, 0, false);
     for reversed in [false, true] {
         let seq = loop_sequence(&samples, centre, reversed);
@@ -763,11 +747,8 @@ fn score_windows(
             prefix.push(last + seq[j % k].norm_sqr());
         }
         let mut zb = seq;
-        fft.process(&mut zb);
-        for (b, a) in zb.iter_mut().zip(&za) {
-            *b *= a.conj();
-        }
-        ifft.process(&mut zb);
+        fft.forward(&mut zb);
+        fft.correlate_spectra(&za, &mut zb);
         let inv_k = 1.0 / k as f64;
         for (s, c) in zb.iter().enumerate() {
             let window = prefix[s + m] - prefix[s];
@@ -799,10 +780,10 @@ pub fn best_sub_arc(
 ) -> Result<SubArcMatch> {
     let m = target.len();
     check_sub_arc_inputs(m, path.len(), options)?;
-    let mut planner = FftPlanner::<f64>::new();
+    let mut engine = FftEngine::new();
     let centre = crate::preprocess::centroid(target);
     let (k, s, reversed) = search_lengths(m, options, |k| {
-        score_windows(&mut planner, target, centre, path, k)
+        score_windows(&mut engine, target, centre, path, k)
     });
     let (points, start_index) = loop_window(path, k, s, reversed, m);
     let od_raw = ordered_distance_raw_at(target, &points, 0, false)?;
@@ -910,7 +891,7 @@ pub(crate) fn search_lengths(
 /// window's units, `C = sum conj(z_i) w_i` (one FFT cross-correlation gives every window's
 /// `C`); dividing by `|a|^2 = |C|^2/E_z^2` gives it in the target's units.
 pub(crate) fn score_windows_similarity(
-    planner: &mut FftPlanner<f64>,
+    engine: &mut FftEngine,
     target: &[[f64; 2]],
     path: &[[f64; 2]],
     k: usize,
@@ -920,8 +901,7 @@ pub(crate) fn score_windows_similarity(
     let centre = crate::preprocess::centroid(target);
     let samples = resample(path, k, true);
     let path_centre = crate::preprocess::centroid(&samples);
-    let fft = planner.plan_fft_forward(k);
-    let ifft = planner.plan_fft_inverse(k);
+    let mut fft = engine.correlator(k);
     let zero = Complex64::new(0.0, 0.0);
     let energy_z: f64 = target
         .iter()
@@ -935,7 +915,7 @@ pub(crate) fn score_windows_similarity(
                 let y = p[1] - centre[1];
                 *z = Complex64::new(p[0] - centre[0], if mirrored { -y } else { y });
             }
-            fft.process(&mut z);
+            fft.forward(&mut z);
             (mirrored, z)
         })
         .collect();
@@ -952,11 +932,10 @@ pub(crate) fn score_windows_similarity(
             energies.push(energies[j] + seq[j % k].norm_sqr());
         }
         let mut spectrum = seq;
-        fft.process(&mut spectrum);
+        fft.forward(&mut spectrum);
         for (mirrored, z) in &transformed {
-            let mut correlation: Vec<Complex64> =
-                spectrum.iter().zip(z).map(|(w, z)| w * z.conj()).collect();
-            ifft.process(&mut correlation);
+            let mut correlation = spectrum.clone();
+            fft.correlate_spectra(z, &mut correlation);
             for (s, c) in correlation.iter().enumerate() {
                 let c2 = (c * inv_k).norm_sqr();
                 if c2 <= 0.0 {

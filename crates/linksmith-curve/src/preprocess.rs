@@ -6,8 +6,7 @@
 
 use std::f64::consts::PI;
 
-use rustfft::FftPlanner;
-use rustfft::num_complex::Complex64;
+use crate::correlation::Complex64;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -340,15 +339,15 @@ pub fn smooth(points: &[[f64; 2]], harmonics: usize, closed: bool) -> Vec<[f64; 
         2 * harmonics
     };
     let len = signal.len();
-    let mut planner = FftPlanner::<f64>::new();
-    planner.plan_fft_forward(len).process(&mut signal);
+    let mut fft = crate::correlation::Correlator::new(len);
+    fft.forward(&mut signal);
     for (k, value) in signal.iter_mut().enumerate() {
         let frequency = k.min(len - k);
         if frequency > keep {
             *value = Complex64::new(0.0, 0.0);
         }
     }
-    planner.plan_fft_inverse(len).process(&mut signal);
+    fft.inverse(&mut signal);
     let scale = 1.0 / len as f64;
     signal[..n]
         .iter()

@@ -267,10 +267,10 @@ pub fn register_sub_arc(
     } else {
         &[false]
     };
-    let mut planner = rustfft::FftPlanner::<f64>::new();
+    let mut engine = crate::correlation::FftEngine::new();
     let (k, s, reversed) = search_lengths(m, options, |k| {
         let (residual, s, reversed, _) =
-            score_windows_similarity(&mut planner, target, path, k, mirrors);
+            score_windows_similarity(&mut engine, target, path, k, mirrors);
         (residual, s, reversed)
     });
     let (points, start_index) = loop_window(path, k, s, reversed, m);
@@ -531,8 +531,8 @@ mod tests {
             .unwrap();
             direct = direct.min(r.residual / (r.scale * r.scale));
         }
-        let mut planner = rustfft::FftPlanner::<f64>::new();
-        let (fft, _, _, _) = score_windows_similarity(&mut planner, &target, &path, k, &[false]);
+        let mut engine = crate::correlation::FftEngine::new();
+        let (fft, _, _, _) = score_windows_similarity(&mut engine, &target, &path, k, &[false]);
         assert!(
             (fft - direct).abs() < 1e-9 * direct.max(1e-12) + 1e-12,
             "{fft} vs {direct}"

@@ -1,11 +1,8 @@
 //! The exact FFT ordered-distance retriever (see the crate docs for the method).
 
-use std::sync::Arc;
-
 use linksmith_atlas::Atlas;
+use linksmith_curve::correlation::{Complex64, Correlator};
 use rayon::prelude::*;
-use rustfft::num_complex::Complex64;
-use rustfft::{Fft, FftPlanner};
 
 use crate::{Candidate, Error, Query, Result, Retriever};
 
@@ -54,9 +51,7 @@ fn coarse(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [C
 
 struct Plan {
     n: usize,
-    forward: Arc<dyn Fft<f64>>,
-    inverse: Arc<dyn Fft<f64>>,
-    scratch: Vec<Complex64>,
+    fft: Correlator,
     spectrum: Vec<Complex64>,
     product: Vec<Complex64>,
     points: Vec<Complex64>,
@@ -64,18 +59,10 @@ struct Plan {
 
 impl Plan {
     fn new(n: usize) -> Self {
-        let mut planner = FftPlanner::new();
-        let forward = planner.plan_fft_forward(n);
-        let inverse = planner.plan_fft_inverse(n);
         let zero = Complex64::new(0.0, 0.0);
-        let scratch_len = forward
-            .get_inplace_scratch_len()
-            .max(inverse.get_inplace_scratch_len());
         Self {
             n,
-            forward,
-            inverse,
-            scratch: vec![zero; scratch_len],
+            fft: Correlator::new(n),
             spectrum: vec![zero; n],
             product: vec![zero; n],
             points: vec![zero; n],
@@ -112,8 +99,7 @@ impl ExactRetriever {
                 if mirrored {
                     points.iter_mut().for_each(|z| *z = z.conj());
                 }
-                plan.forward
-                    .process_with_scratch(&mut points, &mut plan.scratch);
+                plan.fft.forward(&mut points);
                 kinds.push((mirrored, points));
             }
         }
@@ -157,11 +143,8 @@ impl ExactRetriever {
         let curve_energy: f64 = spectrum.iter().map(|z| z.norm_sqr()).sum::<f64>() / n as f64;
         let mut best = (f64::INFINITY, false);
         for (mirrored, q) in &query.kinds {
-            for k in 0..n {
-                plan.product[k] = q[k].conj() * spectrum[k];
-            }
-            plan.inverse
-                .process_with_scratch(&mut plan.product, &mut plan.scratch);
+            plan.product.copy_from_slice(spectrum);
+            plan.fft.correlate_spectra(q, &mut plan.product);
             // Unnormalised inverse FFT: product[s] = n * <q shifted by s, c>.
             let peak = plan
                 .product
@@ -189,8 +172,7 @@ impl ExactRetriever {
         );
         plan.spectrum.copy_from_slice(&points);
         plan.points = points;
-        plan.forward
-            .process_with_scratch(&mut plan.spectrum, &mut plan.scratch);
+        plan.fft.forward(&mut plan.spectrum);
     }
 }
 
