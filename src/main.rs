@@ -10,7 +10,6 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[macro_use]
 mod util;
-mod bench;
 mod cmd;
 mod progress;
 
@@ -38,8 +37,17 @@ enum Command {
       an open stroke, six-bars at most, in millimetres, machine-readable")]
     Synth(cmd::synth::Args),
     /// Run synthesis on every curve of a benchmark suite and print the paper-style table.
+    #[command(after_help = "Examples:
+  linksmith eval --suite benchmarks/shapes
+      the shipped suite (ten curves), one row per curve and the mean CD/OD
+  linksmith eval --suite benchmarks/shapes --runs 5 --max-joints 7 --max-joints 20 --json
+      the paper's protocol (best of 5 runs), once per joint limit, as JSON lines")]
     Eval(cmd::eval::Args),
     /// Simulate a mechanism through its crank rotation and write every joint's path.
+    #[command(after_help = "Examples:
+  linksmith simulate examples/fourbar.json
+      does it turn all the way round? (or where it locks), and the target joint's box
+  linksmith simulate examples/jansen.json --steps 720 --angles 0:2pi --csv paths.csv --svg m.svg")]
     Simulate(cmd::simulate::Args),
     /// Compare two curves: Chamfer and ordered distance, and the best registration.
     Compare(cmd::compare::Args),
@@ -48,17 +56,25 @@ enum Command {
     /// Build, inspect and sample mechanism atlases.
     Atlas(cmd::atlas::Args),
     /// Assign links to layers so the mechanism can be built without collisions.
+    #[command(after_help = "Example:
+  linksmith layers examples/jansen.json --max-layers 6 --json")]
     Layers(cmd::layers::Args),
     /// Write what is needed to build a mechanism: layer table, 3-D view, cutting sheets.
+    #[command(after_help = "Example:
+  linksmith build examples/jansen.json --out jansen-build --mm-per-unit 2 --hole 4 --bar-width 10
+      cutting sheets (SVG, DXF), a 3-D view and the layer table in jansen-build/")]
     Build(cmd::build::Args),
     /// Animate a mechanism (SVG, GIF or PNG).
+    #[command(after_help = "Examples:
+  linksmith animate examples/jansen.json --out jansen.gif
+  linksmith animate linksmith-out/heart/solution-1.json --target examples/heart.csv --out heart.svg")]
     Animate(cmd::animate::Args),
     /// Train the learned retrieval model (contrastive, GHop) on an atlas.
     Train(cmd::train::Args),
     /// Precompute the learned model's embedding index of an atlas.
     Index(cmd::index::Args),
     /// Run a benchmark and print its figures (JSON lines with --json).
-    Bench(bench::Args),
+    Bench(cmd::bench::Args),
     /// Print a shell completion script: `linksmith completions bash > ~/.local/share/bash-completion/completions/linksmith`.
     Completions {
         /// bash, zsh, fish, elvish or powershell.
@@ -90,7 +106,7 @@ fn main() {
         Command::Animate(args) => cmd::animate::run(args),
         Command::Train(args) => cmd::train::run(args),
         Command::Index(args) => cmd::index::run(args),
-        Command::Bench(args) => bench::run(args),
+        Command::Bench(args) => cmd::bench::run(args),
         Command::Completions { shell } => cmd::docs::completions::<Cli>(shell),
         Command::Man => cmd::docs::man::<Cli>(),
     };

@@ -24,7 +24,7 @@ impl Bars {
                 let bar = ProgressBar::new(total as u64);
                 bar.set_style(
                     ProgressStyle::with_template(
-                        "{spinner} {prefix:<9} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})",
+                        "{spinner} {prefix:<9} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})",
                     )
                     .expect("the bar template is valid")
                     .progress_chars("=> "),
@@ -35,6 +35,11 @@ impl Bars {
             Progress::Advance(n) => {
                 if let Some(bar) = current.as_ref() {
                     bar.inc(n as u64);
+                }
+            }
+            Progress::Value { name, value } => {
+                if let Some(bar) = current.as_ref() {
+                    bar.set_message(format!("{name} {}", linksmith_viz::significant(value)));
                 }
             }
             Progress::Note(message) => match current.as_ref() {
@@ -70,4 +75,18 @@ impl Drop for Bars {
     fn drop(&mut self) {
         self.finish();
     }
+}
+
+/// Opens `dir`, or the default atlas (building it on first use, with progress bars).
+pub fn open_atlas(
+    dir: Option<&std::path::Path>,
+    size: usize,
+) -> anyhow::Result<linksmith_atlas::Atlas> {
+    let bars = Bars::default();
+    linksmith_app::atlas::open_or_build_default_atlas(
+        dir,
+        size,
+        &|event| bars.draw(event),
+        crate::util::cancel_flag(),
+    )
 }

@@ -115,3 +115,14 @@ pub fn cancel_flag() -> &'static std::sync::atomic::AtomicBool {
         flag
     })
 }
+
+/// `--open` / `--closed` (clap makes them exclusive): `None` when neither, so it is detected.
+pub fn closed_flag(open: bool, closed: bool) -> Option<bool> {
+    if open {
+        Some(false)
+    } else if closed {
+        Some(true)
+    } else {
+        None
+    }
+}

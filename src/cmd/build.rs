@@ -3,13 +3,13 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use linksmith_make::Motion;
+use linksmith_app::making::build_mechanism;
 use linksmith_make::fabrication::{
     DEFAULT_MIN_WALL_MM, FALLBACK_MEDIAN_LINK_MM, FabricationOptions, Scale, ScaleSource,
-    build_files,
 };
+use linksmith_mech::Mechanism;
 
-use super::layers::{LayerArgs, load_and_layer};
+use super::knobs::LayerArgs;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -54,26 +54,7 @@ fn announce(scale: &Scale) -> String {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    for (name, value) in [("--bar-width", args.bar_width), ("--hole", args.hole)] {
-        anyhow::ensure!(
-            value.is_finite() && value > 0.0,
-            "{name} must be a positive length in mm, got {value}"
-        );
-    }
-    anyhow::ensure!(
-        args.min_wall.is_finite() && args.min_wall >= 0.0,
-        "--min-wall must be a length >= 0 in mm, got {}",
-        args.min_wall
-    );
-    if let Some(scale) = args.mm_per_unit {
-        anyhow::ensure!(
-            scale.is_finite() && scale > 0.0,
-            "--mm-per-unit must be positive, got {scale}"
-        );
-    }
-    let (mechanism, layering, violations) = load_and_layer(&args.mechanism, &args.layer)?;
-    let motion = Motion::replay(&mechanism, args.layer.steps)
-        .with_context(|| format!("cannot simulate {}", args.mechanism.display()))?;
+    let mechanism = Mechanism::from_path(&args.mechanism)?;
     let options = FabricationOptions {
         mm_per_unit: args.mm_per_unit,
         bar_width_mm: args.bar_width,
@@ -82,54 +63,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..FabricationOptions::default()
     };
     // Never rescale silently: say which scale and why before anything is checked.
-    let scale = options.scale(&mechanism);
-    eprintln!("{}", announce(&scale));
-    // Every file is made (and every part checked) before anything is written.
-    let files = build_files(&mechanism, &layering, &motion, &options).with_context(|| {
+    let build = build_mechanism(&mechanism, &args.layer.options(), &options, &|scale| {
+        eprintln!("{}", announce(scale))
+    })
+    .with_context(|| {
         format!(
-            "cannot build {} at --mm-per-unit {:.4}, --hole {} mm, --bar-width {} mm, --min-wall {} mm",
-            args.mechanism.display(),
-            scale.mm_per_unit,
-            args.hole,
-            args.bar_width,
-            args.min_wall
+            "cannot build {} (--mm-per-unit, --hole, --bar-width, --min-wall)",
+            args.mechanism.display()
         )
     })?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create directory {}", args.out.display()))?;
-    for file in &files {
-        let path = args.out.join(&file.name);
-        crate::util::write_atomic(&path, file.contents.as_bytes())?;
+    for file in &build.files {
+        crate::util::write_atomic(&args.out.join(&file.name), file.contents.as_bytes())?;
     }
-    for part in &layering.split_plates {
-        eprintln!(
-            "{} is cut as bars: as one plate, its outline blocks every stacking",
-            part.describe(mechanism.edges())
-        );
+    for line in build.layers.split_plate_lines(&mechanism) {
+        eprintln!("{line}");
     }
     eprintln!(
-        "{} layers, {} plates and {} bars ({}), replay check {}; wrote {} files to {}",
-        layering.layers,
-        layering.plate_count(),
-        layering.parts.len() - layering.plate_count(),
-        if layering.optimal {
-            "optimal"
-        } else {
-            "not proven optimal"
-        },
-        if violations.is_empty() {
-            "valid".to_string()
-        } else {
-            format!("FAILED: {}", violations.join("; "))
-        },
-        files.len(),
+        "{}; wrote {} files to {}",
+        build.summary(),
+        build.files.len(),
         args.out.display()
     );
-    for file in &files {
+    for file in &build.files {
         outln!("{}", args.out.join(&file.name).display())?;
     }
     anyhow::ensure!(
-        violations.is_empty(),
+        build.layers.violations.is_empty(),
         "the layering failed the replay check"
     );
     Ok(())

@@ -4,12 +4,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use linksmith_app::eval::{
-    CurveOutcome, EvalEvent, EvalOptions, Suite, SweepSummary, evaluate, load_suite, score_of,
+    CurveOutcome, EvalEvent, EvalOptions, Suite, SweepSummary, evaluate, load_suite,
 };
-use serde::Serialize;
 
-use crate::cmd::synth::open_atlas;
 use crate::progress::Bars;
+use crate::progress::open_atlas;
 use crate::util::{cancel_flag, print_json};
 
 #[derive(clap::Args)]
@@ -33,10 +32,10 @@ pub struct Args {
     #[arg(long)]
     atlas: Option<PathBuf>,
     /// Mechanisms in the default atlas when it has to be built.
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = linksmith_app::atlas::DEFAULT_ATLAS_SIZE)]
     atlas_size: usize,
     #[command(flatten)]
-    knobs: crate::cmd::synth::Knobs,
+    knobs: crate::cmd::knobs::Knobs,
     /// JSON lines: one per curve, then a summary (per `--max-joints` limit when several).
     #[arg(long)]
     json: bool,
@@ -44,40 +43,6 @@ pub struct Args {
     /// traced path over each, error versus maximum joint count with several `--max-joints`).
     #[arg(long)]
     report: Option<PathBuf>,
-}
-
-#[derive(Serialize)]
-struct CurveLine<'a> {
-    suite: &'a str,
-    curve: &'a str,
-    cd: f64,
-    od: f64,
-    joints: usize,
-    seconds: f64,
-    closed: bool,
-    max_joints: Option<usize>,
-    retriever: String,
-    /// The best solution's smallest transmission angle, degrees.
-    min_transmission_deg: f64,
-    /// The best solution's extent ratio.
-    extent_ratio: f64,
-    /// With `--front`: the best run's front as `(joints, cd, od)`, scaled like `cd`/`od`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    front: Option<Vec<(usize, f64, f64)>>,
-}
-
-#[derive(Serialize)]
-struct SummaryLine<'a> {
-    suite: &'a str,
-    summary: bool,
-    max_joints: Option<usize>,
-    curves: usize,
-    mean_cd: f64,
-    sd_cd: f64,
-    mean_od: f64,
-    sd_od: f64,
-    median_seconds: f64,
-    failed: usize,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -128,39 +93,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// One sweep's summary line.
 fn print_summary(args: &Args, suite: &Suite, summary: &SweepSummary) -> anyhow::Result<()> {
     if args.json {
-        print_json(&SummaryLine {
-            suite: &suite.name,
-            summary: true,
-            max_joints: summary.max_joints,
-            curves: summary.curves,
-            mean_cd: summary.mean_cd,
-            sd_cd: summary.sd_cd,
-            mean_od: summary.mean_od,
-            sd_od: summary.sd_od,
-            median_seconds: summary.median_seconds,
-            failed: summary.failed,
-        })
+        print_json(&summary.json_line(suite))
     } else {
-        outln!(
-            "mean CD {:.6} ± {:.6}, mean OD {:.6} ± {:.6} over {} curves ({} {}){}; median {:.2} s per curve; {} failed",
-            summary.mean_cd,
-            summary.sd_cd,
-            summary.mean_od,
-            summary.sd_od,
-            summary.curves,
-            suite.name,
-            if suite.normalised {
-                "normalised by RMS radius"
-            } else {
-                "original scale"
-            },
-            summary
-                .max_joints
-                .map(|n| format!(", at most {n} joints"))
-                .unwrap_or_default(),
-            summary.median_seconds,
-            summary.failed
-        )
+        outln!("{}", summary.text_line(suite))
     }
 }
 
@@ -186,54 +121,14 @@ fn print_curve(
                     .map_or_else(|| "any".into(), |n| n.to_string())
             )?;
         }
-        outln!(
-            "{:<16} {:>6} {:>12} {:>12} {:>8} {:>8}",
-            "curve",
-            "joints",
-            "CD",
-            "OD",
-            "seconds",
-            "closed"
-        )?;
+        outln!("{}", CurveOutcome::TABLE_HEADER)?;
     }
-    let Some(best) = &outcome.best else {
+    if outcome.best.is_none() {
         eprintln!("{}: no solution", outcome.curve);
-        return Ok(());
-    };
-    let (cd, od) = score_of(best, suite.normalised);
-    if args.json {
-        print_json(&CurveLine {
-            suite: &suite.name,
-            curve: &outcome.curve,
-            cd,
-            od,
-            joints: best.joints(),
-            seconds: outcome.seconds,
-            closed: outcome.closed,
-            max_joints: outcome.max_joints,
-            retriever: outcome.retriever.clone(),
-            min_transmission_deg: best.min_transmission_deg,
-            extent_ratio: best.extent_ratio,
-            front: args.knobs.front.then(|| {
-                outcome
-                    .front
-                    .iter()
-                    .map(|s| {
-                        let (cd, od) = score_of(s, suite.normalised);
-                        (s.joints(), cd, od)
-                    })
-                    .collect()
-            }),
-        })
+    } else if args.json {
+        print_json(&outcome.json_line(suite, args.knobs.front))?;
     } else {
-        outln!(
-            "{:<16} {:>6} {:>12.6} {:>12.6} {:>8.2} {:>8}",
-            outcome.curve,
-            best.joints(),
-            cd,
-            od,
-            outcome.seconds,
-            outcome.closed
-        )
+        outln!("{}", outcome.text_row(suite))?;
     }
+    Ok(())
 }

@@ -8,8 +8,8 @@ use linksmith_app::retrievers::{build_index_with_progress, load_model};
 use linksmith_learn::index::{IndexOptions, default_index_dir};
 use linksmith_learn::{IndexDtype, IndexSource};
 
-use crate::cmd::synth::open_atlas;
 use crate::progress::Bars;
+use crate::progress::open_atlas;
 use crate::util::{cancel_flag, print_json};
 
 #[derive(clap::Args)]
@@ -38,7 +38,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let atlas = open_atlas(args.atlas.as_deref(), 1_000_000)?;
+    let atlas = open_atlas(
+        args.atlas.as_deref(),
+        linksmith_app::atlas::DEFAULT_ATLAS_SIZE,
+    )?;
     let model = load_model(args.model.as_deref())?;
     let out = args
         .out

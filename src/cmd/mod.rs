@@ -2,12 +2,14 @@
 
 pub mod animate;
 pub mod atlas;
+pub mod bench;
 pub mod build;
 pub mod compare;
 pub mod curve;
 pub mod docs;
 pub mod eval;
 pub mod index;
+pub mod knobs;
 pub mod layers;
 pub mod simulate;
 pub mod synth;

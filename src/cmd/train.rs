@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
+use linksmith_app::training::train_model;
 use linksmith_learn::model::{Arch, ModelConfig};
-use linksmith_learn::train::{TrainEvent, TrainOptions, train};
+use linksmith_learn::train::TrainOptions;
 
-use crate::cmd::synth::open_atlas;
+use crate::progress::{Bars, open_atlas};
 use crate::util::{cancel_flag, print_json};
 
 #[derive(clap::Args)]
@@ -69,7 +69,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let atlas = open_atlas(args.atlas.as_deref(), 1_000_000)?;
+    let atlas = open_atlas(
+        args.atlas.as_deref(),
+        linksmith_app::atlas::DEFAULT_ATLAS_SIZE,
+    )?;
     let ghop = ModelConfig {
         arch: Arch::Ghop,
         hidden: args.hidden,
@@ -98,69 +101,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         checkpoint_every: args.checkpoint_every,
         ..TrainOptions::default()
     };
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} train [{bar:30}] {pos}/{len} steps {msg} ({per_sec}, eta {eta})",
-        )
-        .unwrap()
-        .progress_chars("=> "),
-    );
-    let smoothed = std::cell::Cell::new(f64::NAN);
-    let progress = |event: TrainEvent| {
-        match event {
-        TrainEvent::Start {
-            step,
-            total,
-            graph_params,
-            params,
-        } => {
-            bar.set_length(total as u64);
-            bar.set_position(step as u64);
-            bar.reset_eta();
-            bar.suspend(|| eprintln!(
-                "{} model: {params} parameters ({graph_params} in the graph encoder); {} steps{}",
-                config.arch,
-                total,
-                if step > 0 {
-                    format!(", resuming at step {step}")
-                } else {
-                    String::new()
-                }
-            ));
-        }
-        TrainEvent::Step { step, loss, .. } => {
-            let s = smoothed.get();
-            let s = if s.is_nan() { loss } else { 0.98 * s + 0.02 * loss };
-            smoothed.set(s);
-            bar.set_position(step as u64);
-            bar.set_message(format!("loss {s:.3}"));
-        }
-        TrainEvent::Validated(v) => bar.suspend(|| eprintln!(
-            "step {} (epoch {:.2}): train {:.3}, val CLIP(full,mech) {:.3}, CLIP(partial,full) {:.3}, recall@1/@10 full {:.3}/{:.3} partial {:.3}/{:.3}",
-            v.step,
-            v.epoch,
-            v.train_loss,
-            v.clip_full_mechanism,
-            v.clip_partial_full,
-            v.recall_full_at_1,
-            v.recall_full_at_10,
-            v.recall_partial_at_1,
-            v.recall_partial_at_10
-        )),
-        TrainEvent::Saved { .. } => {}
-    }
-    };
-    let summary = train(
+    let bars = Bars::default();
+    let summary = train_model(
         &atlas,
         &args.out,
         &config,
         &options,
-        &progress,
+        &|event| bars.draw(event),
         cancel_flag(),
     )
     .with_context(|| format!("training into {} failed", args.out.display()))?;
-    bar.finish_and_clear();
+    bars.finish();
     if !summary.finished {
         eprintln!(
             "stopped at step {}; run the same command again to resume",

@@ -1,10 +1,21 @@
-//! Which atlas a run uses: a given directory, or the default atlas, built on first use.
+//! Atlases for the front ends: which atlas a run uses (a given directory, or the default
+//! atlas, built on first use), generating and importing one with [`Progress`] events, and
+//! what `atlas info` and `atlas sample` show ([`AtlasInfo`], [`sample_atlas`]).
 
-use std::path::Path;
+use std::fmt;
+use std::ops::RangeInclusive;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
-use linksmith_atlas::{Atlas, GenerateOptions, OpenOptions};
+use linksmith_atlas::manifest::Source;
+use linksmith_atlas::{
+    Atlas, GenerateOptions, GenerateSummary, ImportSummary, OpenOptions, Split, Statistics,
+};
+use linksmith_mech::{MAX_JOINTS, Mechanism};
+use rand::SeedableRng;
+use serde::Serialize;
 
 use crate::Progress;
 use crate::progress::RunningTotal;
@@ -22,6 +33,296 @@ pub fn default_atlas_options(count: usize) -> GenerateOptions {
         joints: 5..=20,
         ..Default::default()
     }
+}
+
+/// Joint counts to generate, inclusive, as front ends take them: `8..20` (or `8..=20`), or
+/// one number; within `4..20`. Written back as `8..20`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct JointRange(pub RangeInclusive<usize>);
+
+impl FromStr for JointRange {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        let number = |s: &str| {
+            s.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("{s:?} is not a joint count"))
+        };
+        let range = if let Some((a, b)) = text.split_once("..") {
+            number(a)?..=number(b.trim_start_matches('='))?
+        } else {
+            let n = number(text)?;
+            n..=n
+        };
+        if *range.start() < 4 || *range.end() > MAX_JOINTS || range.start() > range.end() {
+            return Err(format!(
+                "joint range {text} must lie within 4..{MAX_JOINTS}"
+            ));
+        }
+        Ok(Self(range))
+    }
+}
+
+impl fmt::Display for JointRange {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}..{}", self.0.start(), self.0.end())
+    }
+}
+
+/// Generates (or resumes) an atlas in `dir`: a stage named "atlas" over `options.count`
+/// mechanisms, with the rate as the value "mechanisms/s".
+pub fn generate_atlas(
+    dir: &Path,
+    options: &GenerateOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> linksmith_atlas::Result<GenerateSummary> {
+    progress(Progress::Stage {
+        name: "atlas".into(),
+        total: options.count,
+    });
+    let total = RunningTotal::new(progress);
+    let on_event = |event: linksmith_atlas::GenerateProgress| {
+        total.reach(event.done);
+        progress(Progress::Value {
+            name: "mechanisms/s".into(),
+            value: event.rate(),
+        });
+    };
+    linksmith_atlas::generate(dir, options, &on_event, cancel)
+}
+
+/// Imports LINKS/LInK `.npy` arrays from `source` into a new atlas at `out`: a stage named
+/// "import" over the source's rows.
+pub fn import_links_atlas(
+    source: &Path,
+    out: &Path,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> linksmith_atlas::Result<ImportSummary> {
+    // The row count is known only once the import has read the arrays' headers.
+    let started = std::cell::Cell::new(false);
+    let total = RunningTotal::new(progress);
+    let on_block = |done: usize, rows: usize| {
+        if !started.replace(true) {
+            progress(Progress::Stage {
+                name: "import".into(),
+                total: rows,
+            });
+        }
+        total.reach(done);
+    };
+    linksmith_atlas::import_links(source, out, &on_block, cancel)
+}
+
+/// Opens the atlas in `dir`, checking every shard file's checksum if `verify_checksums`
+/// (which reads the whole atlas).
+pub fn open_atlas(dir: &Path, verify_checksums: bool) -> anyhow::Result<Atlas> {
+    Atlas::open_with(dir, OpenOptions { verify_checksums })
+        .with_context(|| format!("cannot open the atlas in {}", dir.display()))
+}
+
+/// Mechanisms per split.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SplitCounts {
+    /// In the training set.
+    pub train: usize,
+    /// In the validation set.
+    pub validation: usize,
+    /// Held out for testing.
+    pub test: usize,
+}
+
+/// What `atlas info` shows: the manifest's figures and the split counts. Its `Display` is
+/// the text form.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AtlasInfo {
+    /// The atlas directory as given.
+    pub dir: PathBuf,
+    /// On-disk format version.
+    pub format_version: u32,
+    /// Mechanisms in the atlas.
+    pub count: usize,
+    /// Bytes of all shard files.
+    pub bytes: u64,
+    /// Shards.
+    pub shards: usize,
+    /// Whether every shard file's checksum was checked on opening.
+    pub checksums_verified: bool,
+    /// Generator settings, or the imported source.
+    pub source: Source,
+    /// Counts per joint number and generator counters.
+    pub statistics: Statistics,
+    /// Mechanisms per split.
+    pub splits: SplitCounts,
+}
+
+/// Opens the atlas in `dir` (checksums checked if `verify_checksums`) and gathers its
+/// [`AtlasInfo`].
+pub fn atlas_info(dir: &Path, verify_checksums: bool) -> anyhow::Result<AtlasInfo> {
+    let atlas = open_atlas(dir, verify_checksums)?;
+    let manifest = atlas.manifest();
+    let mut splits = SplitCounts::default();
+    for i in 0..atlas.len() {
+        *match atlas.split(i) {
+            Split::Train => &mut splits.train,
+            Split::Validation => &mut splits.validation,
+            Split::Test => &mut splits.test,
+        } += 1;
+    }
+    Ok(AtlasInfo {
+        dir: dir.to_path_buf(),
+        format_version: manifest.format_version,
+        count: manifest.count,
+        bytes: manifest.total_bytes(),
+        shards: manifest.shards.len(),
+        checksums_verified: verify_checksums,
+        source: manifest.source.clone(),
+        statistics: manifest.statistics.clone(),
+        splits,
+    })
+}
+
+impl fmt::Display for AtlasInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "atlas {}", self.dir.display())?;
+        writeln!(
+            f,
+            "format version {}, {} mechanisms in {} shards, {} on disk{}",
+            self.format_version,
+            self.count,
+            self.shards,
+            human_bytes(self.bytes),
+            if self.checksums_verified {
+                ", checksums verified"
+            } else {
+                " (checksums not verified)"
+            }
+        )?;
+        match &self.source {
+            Source::Generated { options: o, .. } => writeln!(
+                f,
+                "generated: seed {}, joints {}..{}, {} position sets per topology, ground probability {}, margin {}, min size {}, circle tolerance {}, dedup {} (resolution {})",
+                o.seed,
+                o.joints.start(),
+                o.joints.end(),
+                o.positions_per_topology,
+                o.ground_probability,
+                o.margin,
+                o.min_size,
+                o.circle_tolerance,
+                o.deduplicate,
+                o.duplicate_resolution
+            )?,
+            Source::Imported {
+                from,
+                source_rows,
+                skipped,
+            } => writeln!(
+                f,
+                "imported from {from}: {source_rows} rows, skipped {skipped:?}"
+            )?,
+        }
+        let s = &self.splits;
+        writeln!(
+            f,
+            "split: {} train, {} validation, {} test",
+            s.train, s.validation, s.test
+        )?;
+        f.write_str(&self.statistics.table())
+    }
+}
+
+/// A size in kB, MB or GB (decimal), for summaries.
+pub fn human_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.2} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.1} kB", b / 1e3)
+    }
+}
+
+/// One mechanism drawn by [`sample_atlas`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SampledMechanism {
+    /// Its index in the atlas.
+    pub index: usize,
+    /// Its split.
+    pub split: Split,
+    /// RMS radius of its target path before normalisation.
+    pub path_scale: f64,
+    /// The mechanism, named "atlas {index}" (serialised in the mechanism JSON form).
+    #[serde(serialize_with = "mechanism_json")]
+    pub mechanism: Mechanism,
+}
+
+fn mechanism_json<S: serde::Serializer>(m: &Mechanism, serializer: S) -> Result<S::Ok, S::Error> {
+    m.spec().serialize(serializer)
+}
+
+/// `n` distinct mechanisms of `atlas` (all of them if it has fewer) chosen at random from
+/// `seed`, in index order. The same seed gives the same mechanisms.
+pub fn sample_atlas(atlas: &Atlas, n: usize, seed: u64) -> anyhow::Result<Vec<SampledMechanism>> {
+    if atlas.is_empty() {
+        anyhow::bail!("the atlas in {} is empty", atlas.dir().display());
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut indices =
+        rand::seq::index::sample(&mut rng, atlas.len(), n.min(atlas.len())).into_vec();
+    indices.sort_unstable();
+    indices
+        .into_iter()
+        .map(|index| {
+            let mechanism = atlas
+                .try_mechanism(index)
+                .with_context(|| format!("atlas {}", atlas.dir().display()))?
+                .with_name(Some(format!("atlas {index}")));
+            Ok(SampledMechanism {
+                index,
+                split: atlas.split(index),
+                path_scale: atlas.curve_frame(index).scale,
+                mechanism,
+            })
+        })
+        .collect()
+}
+
+/// A text table of sampled mechanisms: index, joints, ground joints, split, path scale.
+pub fn sample_table(samples: &[SampledMechanism]) -> String {
+    let mut table = String::from("index  joints  ground  split       path scale\n");
+    for s in samples {
+        table.push_str(&format!(
+            "{:>5}  {:>6}  {:>6}  {:<10}  {:.4}\n",
+            s.index,
+            s.mechanism.joint_count(),
+            s.mechanism.ground().iter().filter(|g| **g).count(),
+            format!("{:?}", s.split).to_lowercase(),
+            s.path_scale
+        ));
+    }
+    table
+}
+
+/// A picture grid of sampled mechanisms: each in its stored configuration with its target
+/// path, labelled with index, joint count and split.
+pub fn sample_grid_svg(samples: &[SampledMechanism]) -> String {
+    let cells: Vec<linksmith_viz::MechanismCell> = samples
+        .iter()
+        .map(|s| {
+            let label = format!(
+                "#{} - {} joints - {:?}",
+                s.index,
+                s.mechanism.joint_count(),
+                s.split
+            );
+            linksmith_viz::MechanismCell::traced(&s.mechanism, label)
+        })
+        .collect();
+    linksmith_viz::mechanism_grid_svg(&cells)
 }
 
 /// Opens `dir`, or the default atlas ([`linksmith_atlas::default_atlas_dir`]), building it
@@ -48,13 +349,7 @@ pub fn open_or_build_default_atlas(
         "building the default atlas ({size} mechanisms) in {} (once)",
         dir.display()
     )));
-    progress(Progress::Stage {
-        name: "atlas".into(),
-        total: size,
-    });
-    let total = RunningTotal::new(progress);
-    let on_event = |event: linksmith_atlas::GenerateProgress| total.reach(event.done);
-    match linksmith_atlas::generate(&dir, &default_atlas_options(size), &on_event, cancel) {
+    match generate_atlas(&dir, &default_atlas_options(size), progress, cancel) {
         Ok(_) => {}
         // Another process built it while this one waited for the directory's lock.
         Err(linksmith_atlas::Error::OutputExists { .. }) if dir.join("manifest.json").exists() => {
@@ -79,4 +374,71 @@ fn open_verified(dir: &Path) -> linksmith_atlas::Result<Atlas> {
             verify_checksums: true,
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    #[test]
+    fn joint_ranges_parse_and_print() {
+        let parse = |text: &str| text.parse::<JointRange>().map(|r| r.0);
+        assert_eq!(parse("8..20"), Ok(8..=20));
+        assert_eq!(parse("5..=12"), Ok(5..=12));
+        assert_eq!(parse(" 9 "), Ok(9..=9));
+        assert!(parse("2..30").is_err() && parse("12..8").is_err() && parse("x").is_err());
+        let default = JointRange(default_atlas_options(0).joints);
+        assert_eq!(default.to_string(), "5..20");
+        assert_eq!(default.to_string().parse::<JointRange>(), Ok(default));
+    }
+
+    #[test]
+    fn generate_info_and_sample() {
+        let temp = tempfile::tempdir().unwrap();
+        let dir = temp.path().join("atlas");
+        let events = Mutex::new(Vec::new());
+        let record = |event: Progress| events.lock().unwrap().push(event);
+        let options = GenerateOptions {
+            count: 40,
+            seed: 1,
+            joints: 5..=8,
+            ..Default::default()
+        };
+        let summary = generate_atlas(&dir, &options, &record, &AtomicBool::new(false)).unwrap();
+        assert_eq!(summary.count, 40);
+        let events = events.into_inner().unwrap();
+        assert_eq!(
+            events[0],
+            Progress::Stage {
+                name: "atlas".into(),
+                total: 40
+            }
+        );
+        let advanced: usize = events
+            .iter()
+            .map(|e| if let Progress::Advance(n) = e { *n } else { 0 })
+            .sum();
+        assert_eq!(advanced, 40);
+
+        let info = atlas_info(&dir, true).unwrap();
+        assert_eq!(info.count, 40);
+        let s = info.splits;
+        assert_eq!(s.train + s.validation + s.test, 40);
+        assert!(info.to_string().contains("40 mechanisms in 1 shards"));
+
+        let atlas = open_atlas(&dir, false).unwrap();
+        let samples = sample_atlas(&atlas, 5, 3).unwrap();
+        assert_eq!(samples.len(), 5);
+        assert!(samples.windows(2).all(|w| w[0].index < w[1].index));
+        assert_eq!(sample_atlas(&atlas, 5, 3).unwrap(), samples);
+        let first = &samples[0];
+        let name = format!("atlas {}", first.index);
+        assert_eq!(first.mechanism.spec().name.as_deref(), Some(name.as_str()));
+        let json = serde_json::to_value(first).unwrap();
+        assert_eq!(json["mechanism"], first.mechanism.to_json_value());
+        assert_eq!(sample_atlas(&atlas, 100, 0).unwrap().len(), 40);
+        let svg = sample_grid_svg(&samples);
+        assert_eq!(svg.matches("<path").count(), 5);
+    }
 }

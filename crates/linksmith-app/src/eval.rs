@@ -215,6 +215,135 @@ pub struct SweepSummary {
     pub failed: usize,
 }
 
+/// One curve's JSON line (`eval --json`).
+#[derive(Debug, serde::Serialize)]
+pub struct CurveLine<'a> {
+    pub suite: &'a str,
+    pub curve: &'a str,
+    pub cd: f64,
+    pub od: f64,
+    pub joints: usize,
+    pub seconds: f64,
+    pub closed: bool,
+    pub max_joints: Option<usize>,
+    pub retriever: String,
+    /// The best solution's smallest transmission angle, degrees.
+    pub min_transmission_deg: f64,
+    /// The best solution's extent ratio.
+    pub extent_ratio: f64,
+    /// With `--front`: the best run's front as `(joints, cd, od)`, scaled like `cd`/`od`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub front: Option<Vec<(usize, f64, f64)>>,
+}
+
+/// One sweep's summary JSON line (`eval --json`).
+#[derive(Debug, serde::Serialize)]
+pub struct SummaryLine<'a> {
+    pub suite: &'a str,
+    pub summary: bool,
+    pub max_joints: Option<usize>,
+    pub curves: usize,
+    pub mean_cd: f64,
+    pub sd_cd: f64,
+    pub mean_od: f64,
+    pub sd_od: f64,
+    pub median_seconds: f64,
+    pub failed: usize,
+}
+
+impl CurveOutcome {
+    /// The header of [`Self::text_row`]'s table.
+    pub const TABLE_HEADER: &'static str =
+        "curve            joints           CD           OD  seconds   closed";
+
+    /// The JSON line of a curve with a solution (`None` without one); `front` adds the
+    /// front's `(joints, cd, od)`.
+    pub fn json_line<'a>(&'a self, suite: &'a Suite, front: bool) -> Option<CurveLine<'a>> {
+        let best = self.best.as_ref()?;
+        let (cd, od) = score_of(best, suite.normalised);
+        Some(CurveLine {
+            suite: &suite.name,
+            curve: &self.curve,
+            cd,
+            od,
+            joints: best.joints(),
+            seconds: self.seconds,
+            closed: self.closed,
+            max_joints: self.max_joints,
+            retriever: self.retriever.clone(),
+            min_transmission_deg: best.min_transmission_deg,
+            extent_ratio: best.extent_ratio,
+            front: front.then(|| {
+                self.front
+                    .iter()
+                    .map(|s| {
+                        let (cd, od) = score_of(s, suite.normalised);
+                        (s.joints(), cd, od)
+                    })
+                    .collect()
+            }),
+        })
+    }
+
+    /// The table row of a curve (empty without a solution).
+    pub fn text_row(&self, suite: &Suite) -> String {
+        let Some(best) = &self.best else {
+            return String::new();
+        };
+        let (cd, od) = score_of(best, suite.normalised);
+        format!(
+            "{:<16} {:>6} {:>12.6} {:>12.6} {:>8.2} {:>8}",
+            self.curve,
+            best.joints(),
+            cd,
+            od,
+            self.seconds,
+            self.closed
+        )
+    }
+}
+
+impl SweepSummary {
+    /// The summary's JSON line.
+    pub fn json_line<'a>(&self, suite: &'a Suite) -> SummaryLine<'a> {
+        SummaryLine {
+            suite: &suite.name,
+            summary: true,
+            max_joints: self.max_joints,
+            curves: self.curves,
+            mean_cd: self.mean_cd,
+            sd_cd: self.sd_cd,
+            mean_od: self.mean_od,
+            sd_od: self.sd_od,
+            median_seconds: self.median_seconds,
+            failed: self.failed,
+        }
+    }
+
+    /// The summary as one line of text.
+    pub fn text_line(&self, suite: &Suite) -> String {
+        format!(
+            "mean CD {:.6} ± {:.6}, mean OD {:.6} ± {:.6} over {} curves ({} {}){}; median {:.2} s per curve; {} failed",
+            self.mean_cd,
+            self.sd_cd,
+            self.mean_od,
+            self.sd_od,
+            self.curves,
+            suite.name,
+            if suite.normalised {
+                "normalised by RMS radius"
+            } else {
+                "original scale"
+            },
+            self.max_joints
+                .map(|n| format!(", at most {n} joints"))
+                .unwrap_or_default(),
+            self.median_seconds,
+            self.failed
+        )
+    }
+}
+
 /// Summary statistics of the outcomes of one sweep.
 pub fn summarize(
     outcomes: &[CurveOutcome],

@@ -65,20 +65,4 @@ pub fn solution_svg(solution: &Solution, target: &Target) -> String {
     linksmith_viz::mechanism_svg(mechanism, &paths, &options)
 }
 
-/// The path of the mechanism's traced joint at `steps` angles of its crank range, up to
-/// where it stops assembling (none of a returned solution's).
-pub fn traced_path(mechanism: &linksmith_mech::Mechanism, steps: usize) -> Vec<[f64; 2]> {
-    let [start, end] = mechanism.crank_angle_range();
-    let angles = CrankAngles::linspace(start, end, steps);
-    let mut paths = Trajectories::default();
-    let assembly = simulate(
-        &Linkage::new(mechanism),
-        mechanism.positions(),
-        &angles,
-        &mut paths,
-    );
-    let assembled = assembly.lock().map_or(steps, |lock| lock.index);
-    let mut points = paths.points(mechanism.target());
-    points.truncate(assembled.max(1));
-    points
-}
+pub use crate::motion::traced_path;

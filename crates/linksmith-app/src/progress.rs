@@ -8,6 +8,9 @@ pub enum Progress {
     Stage { name: String, total: usize },
     /// `n` more units of the current stage are done.
     Advance(usize),
+    /// A figure of the current stage changed (the training loss, the best objective so
+    /// far): drawn beside the stage's bar, streamed as a point of a curve.
+    Value { name: String, value: f64 },
     /// Something the user should know that is not an error ("building the default atlas
     /// once", "using the exact retriever").
     Note(String),

@@ -1,4 +1,7 @@
-//! The HTML report of a design job: what was asked, what was found, and how long it took.
+//! The reports of a design job (HTML, and the plain-text table `synth` prints): what was
+//! asked, what was found, and how long it took.
+
+use std::fmt::Write as _;
 
 use linksmith_synth::{Solution, SynthesisOptions, Target, class_name};
 
@@ -264,4 +267,90 @@ pub fn eval_report(
         error_vs_joints,
         settings,
     }
+}
+
+/// The design as a plain-text table: the target, one row per solution (errors raw and
+/// normalised, transmission angle, extent, crank range, atlas entry, layers), the front, and
+/// where the time went.
+pub fn synthesis_table(target: &Target, design: &Design) -> String {
+    let (result, layers) = (&design.result, design.layers.as_deref());
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "target {} ({}, {} points), scale (RMS radius) {:.6}",
+        target.name,
+        if target.closed { "closed" } else { "open" },
+        target.raw.len(),
+        target.scale
+    );
+    let _ = writeln!(
+        out,
+        "{:>3}  {:>6}  {:>11}  {:>11}  {:>9}  {:>9}  {:>7}  {:>6}  {:>21}  {:>8}{}",
+        "#",
+        "joints",
+        "CD",
+        "OD",
+        "CD/scale",
+        "OD/scale²",
+        "trans°",
+        "extent",
+        "crank range (rad)",
+        "atlas",
+        if layers.is_some() { "  layers" } else { "" }
+    );
+    for (rank, s) in result.solutions.iter().enumerate() {
+        let [a, b] = s.mechanism.crank_angle_range();
+        let layer_column = layers.map_or_else(String::new, |l| {
+            let info = &l[rank];
+            format!(
+                "  {:>6}{}",
+                info.layering.layers,
+                if info.verified { "" } else { " (unverified)" }
+            )
+        });
+        let _ = writeln!(
+            out,
+            "{:>3}  {:>6}  {:>11.5e}  {:>11.5e}  {:>9.5}  {:>9.5}  {:>7.1}  {:>6.2}  {:>10.4} {:>10.4}  {:>8}{}",
+            rank + 1,
+            s.joints(),
+            s.cd,
+            s.od,
+            s.cd_normalized,
+            s.od_normalized,
+            s.min_transmission_deg,
+            s.extent_ratio,
+            a,
+            b,
+            s.atlas_index,
+            layer_column
+        );
+    }
+    if !result.front.is_empty() {
+        let _ = writeln!(out, "front (best solution at each joint count):");
+        for s in &result.front {
+            let _ = writeln!(
+                out,
+                "  best {:<18} CD/scale {:>9.5}  OD/scale² {:>9.5}  trans {:>5.1}°  extent {:>5.2}",
+                format!("{} ({} joints)", class_name(s.joints()), s.joints()),
+                s.cd_normalized,
+                s.od_normalized,
+                s.min_transmission_deg,
+                s.extent_ratio
+            );
+        }
+    }
+    let t = result.timings;
+    let _ = writeln!(
+        out,
+        "time {:.2} s (retrieval {:.2} s, stage 1 {:.2} s, stage 2 {:.2} s); candidates: {} retrieved, {} refined, {} in stage 2, {} verified",
+        t.total_s,
+        t.retrieval_s,
+        t.stage1_s,
+        t.stage2_s,
+        result.counts.retrieved,
+        result.counts.stage1,
+        result.counts.stage2,
+        result.counts.verified
+    );
+    out
 }

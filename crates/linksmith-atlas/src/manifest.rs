@@ -142,6 +142,44 @@ impl Statistics {
             sum as f64 / count as f64
         }
     }
+
+    /// A text table of the counts per joint number (with the generator's acceptance and
+    /// rejection counts, where there are any) and a line about ground joints, as `linksmith
+    /// atlas` prints it.
+    pub fn table(&self) -> String {
+        use std::fmt::Write as _;
+        let mut out = String::from(
+            "joints  mechanisms  acceptance  unplaceable  too-small  near-circle  locked  duplicates\n",
+        );
+        // Writing to a String cannot fail.
+        for (&n, &count) in &self.counts_by_joints {
+            let _ = match self.generator.get(&n) {
+                Some(g) => writeln!(
+                    out,
+                    "{n:>6}  {count:>10}  {:>9.1}%  {:>11}  {:>9}  {:>11}  {:>6}  {:>10}",
+                    100.0 * g.acceptance_rate(),
+                    g.unplaceable,
+                    g.too_small,
+                    g.near_circle,
+                    g.locked,
+                    g.duplicates
+                ),
+                None => writeln!(out, "{n:>6}  {count:>10}"),
+            };
+        }
+        let ground: Vec<String> = self
+            .ground_joints
+            .iter()
+            .map(|(g, c)| format!("{g}: {c}"))
+            .collect();
+        let _ = writeln!(
+            out,
+            "ground joints per mechanism: mean {:.2} ({})",
+            self.mean_ground_joints(),
+            ground.join(", ")
+        );
+        out
+    }
 }
 
 /// How mechanisms are split into train, validation and test sets (see [`crate::Split`]).
@@ -293,5 +331,39 @@ impl Manifest {
             });
         }
         Ok(manifest)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_has_a_row_per_joint_count() {
+        let mut statistics = Statistics::default();
+        statistics.counts_by_joints.insert(8, 28);
+        statistics.counts_by_joints.insert(10, 2);
+        statistics.ground_joints.insert(3, 30);
+        statistics.generator.insert(
+            8,
+            JointStatistics {
+                position_sets: 32,
+                accepted: 28,
+                unplaceable: 2,
+                duplicates: 2,
+                ..Default::default()
+            },
+        );
+        let table = statistics.table();
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len(), 4, "{table}");
+        assert!(lines[0].starts_with("joints  mechanisms  acceptance"));
+        assert_eq!(
+            lines[1],
+            "     8          28       87.5%            2          0            0       0           2"
+        );
+        // Imported atlases have no generator counters: counts only.
+        assert_eq!(lines[2], "    10           2");
+        assert_eq!(lines[3], "ground joints per mechanism: mean 3.00 (3: 30)");
     }
 }

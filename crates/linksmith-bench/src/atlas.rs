@@ -9,9 +9,9 @@ use std::sync::atomic::AtomicBool;
 use linksmith_atlas::{GenerateOptions, generate};
 use serde_json::json;
 
-use super::{Record, Reporter};
+use crate::{Record, Reporter};
 
-pub fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
+pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
     let count = if quick { 3_000 } else { 200_000 };
     let threads = rayon::current_num_threads();
     let dir = std::env::temp_dir().join(format!("linksmith-bench-atlas-{}", std::process::id()));

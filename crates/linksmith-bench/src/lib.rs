@@ -1,5 +1,12 @@
-//! `linksmith bench NAME`: benchmarks printing JSON lines
-//! `{"bench": NAME, "metric": .., "value": .., "unit": .., ...parameters}`.
+//! LinkSmith's benchmarks: each measures one part of the pipeline and emits its figures as
+//! [`Record`]s, the JSON lines of the benchmark contract
+//! `{"bench": NAME, "metric": .., "value": .., "unit": .., ...parameters}`. Front ends decide
+//! how to print them (`linksmith bench NAME [--json]`).
+//!
+//! Speed is measured here, never in timed tests; run it from a `--release` build.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
@@ -8,36 +15,9 @@ mod metrics;
 mod retrieval;
 mod simulate;
 
-#[derive(clap::Args)]
-pub struct Args {
-    /// Which benchmark to run.
-    #[arg(value_enum)]
-    name: BenchName,
-    /// Print JSON lines (the benchmark contract) instead of a table.
-    #[arg(long)]
-    json: bool,
-    /// Shorter runs (fewer repetitions), for smoke tests.
-    #[arg(long)]
-    quick: bool,
-    /// retrieval: atlas for the index build and recall figures (default: the default atlas).
-    #[arg(long)]
-    atlas: Option<std::path::PathBuf>,
-    /// retrieval: model directory (default: the built-in model).
-    #[arg(long)]
-    model: Option<std::path::PathBuf>,
-    /// retrieval: what the learned index embeds (mechanism or curve).
-    #[arg(long, default_value = "curve")]
-    source: linksmith_learn::IndexSource,
-    /// retrieval: atlas test-subset curves for the recall figures.
-    #[arg(long, default_value_t = 100)]
-    test_curves: usize,
-    /// retrieval: skip the exact retriever's recall figures (about 1 s per query).
-    #[arg(long)]
-    no_exact: bool,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum BenchName {
+/// The benchmarks, by the name `linksmith bench` takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BenchName {
     /// Batch simulator: forward and forward+gradient joint solves per second.
     Simulate,
     /// Curve metrics: ordered distance over all shifts and Chamfer distance, FFT vs brute force.
@@ -48,8 +28,88 @@ enum BenchName {
     Retrieval,
 }
 
+impl BenchName {
+    /// Every benchmark with its name and a line saying what it measures.
+    pub const ALL: [(BenchName, &'static str, &'static str); 4] = [
+        (
+            BenchName::Simulate,
+            "simulate",
+            "batch simulator: forward and forward+gradient joint solves per second",
+        ),
+        (
+            BenchName::Metrics,
+            "metrics",
+            "curve metrics: ordered distance over all shifts and Chamfer distance, FFT vs brute force",
+        ),
+        (
+            BenchName::Atlas,
+            "atlas",
+            "atlas generation: valid mechanisms per second",
+        ),
+        (
+            BenchName::Retrieval,
+            "retrieval",
+            "learned retrieval: query latency (1M, 10M), index build time, recall vs exact",
+        ),
+    ];
+
+    /// The name `linksmith bench` takes.
+    pub fn name(self) -> &'static str {
+        Self::ALL
+            .iter()
+            .find(|(bench, _, _)| *bench == self)
+            .map(|(_, name, _)| *name)
+            .unwrap_or_default()
+    }
+}
+
+impl std::str::FromStr for BenchName {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        Self::ALL
+            .iter()
+            .find(|(_, name, _)| *name == text)
+            .map(|(bench, _, _)| *bench)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Self::ALL.iter().map(|(_, name, _)| *name).collect();
+                format!("no benchmark {text:?} (one of {})", names.join(", "))
+            })
+    }
+}
+
+/// What a benchmark run may be told; each benchmark reads the fields it needs.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Shorter runs (fewer repetitions, smaller sizes), for smoke tests.
+    pub quick: bool,
+    /// retrieval: atlas for the index build and recall figures (default: the default atlas).
+    pub atlas: Option<PathBuf>,
+    /// retrieval: model directory (default: the built-in model).
+    pub model: Option<PathBuf>,
+    /// retrieval: what the learned index embeds.
+    pub source: linksmith_learn::IndexSource,
+    /// retrieval: atlas test-subset curves for the recall figures.
+    pub test_curves: usize,
+    /// retrieval: also measure the exact retriever's recall (about 1 s per query).
+    pub exact: bool,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self {
+            quick: false,
+            atlas: None,
+            model: None,
+            source: linksmith_learn::IndexSource::Curve,
+            test_curves: 100,
+            exact: true,
+        }
+    }
+}
+
 /// One benchmark figure. `parameters` are flattened into the JSON line.
-#[derive(Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct Record {
     pub bench: &'static str,
     pub metric: &'static str,
@@ -59,50 +119,70 @@ pub struct Record {
     pub parameters: serde_json::Map<String, serde_json::Value>,
 }
 
-/// Prints records as they are measured, either as JSON lines or as a readable line.
-pub struct Reporter {
-    json: bool,
+/// Hands each record to the caller as soon as it is measured (a long benchmark shows its
+/// figures as it goes); an error from the caller (a closed pipe) stops the run.
+pub(crate) struct Reporter<'a> {
+    emit: &'a dyn Fn(Record) -> anyhow::Result<()>,
 }
 
-impl Reporter {
-    pub fn emit(&self, record: Record) -> anyhow::Result<()> {
-        if self.json {
-            crate::util::print_json(&record)
-        } else {
-            let parameters: Vec<String> = record
-                .parameters
-                .iter()
-                .map(|(key, value)| format!("{key}={value}"))
-                .collect();
-            outln!(
-                "{:<10} {:<34} {:>14.4e} {:<12} {}",
-                record.bench,
-                record.metric,
-                record.value,
-                record.unit,
-                parameters.join(" ")
-            )?;
-            Ok(())
-        }
+impl Reporter<'_> {
+    pub(crate) fn emit(&self, record: Record) -> anyhow::Result<()> {
+        (self.emit)(record)
     }
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
-    let reporter = Reporter { json: args.json };
-    match args.name {
-        BenchName::Simulate => simulate::run(&reporter, args.quick),
-        BenchName::Metrics => metrics::run(&reporter, args.quick),
-        BenchName::Atlas => atlas::run(&reporter, args.quick),
-        BenchName::Retrieval => retrieval::run(
-            &reporter,
-            &retrieval::RetrievalBench {
-                atlas: args.atlas.as_deref(),
-                model: args.model.as_deref(),
-                source: args.source,
-                test_curves: args.test_curves,
-                quick: args.quick,
-                exact: !args.no_exact,
-            },
-        ),
+/// Runs one benchmark, handing every figure to `emit`. `progress` gets the notes and stages
+/// of preparatory work (building an embedding index); `cancel` stops that work.
+pub fn run(
+    bench: BenchName,
+    options: &BenchOptions,
+    emit: &dyn Fn(Record) -> anyhow::Result<()>,
+    progress: &(dyn Fn(linksmith_app::Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<()> {
+    let reporter = Reporter { emit };
+    match bench {
+        BenchName::Simulate => simulate::run(&reporter, options.quick),
+        BenchName::Metrics => metrics::run(&reporter, options.quick),
+        BenchName::Atlas => atlas::run(&reporter, options.quick),
+        BenchName::Retrieval => retrieval::run(&reporter, options, progress, cancel),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip() {
+        for (bench, name, _) in BenchName::ALL {
+            assert_eq!(name.parse::<BenchName>(), Ok(bench));
+            assert_eq!(bench.name(), name);
+        }
+        assert!(
+            "simulator"
+                .parse::<BenchName>()
+                .unwrap_err()
+                .contains("simulate")
+        );
+    }
+
+    #[test]
+    fn records_print_as_the_contract_says() {
+        let mut parameters = serde_json::Map::new();
+        parameters.insert("threads".into(), 2.into());
+        let record = Record {
+            bench: "metrics",
+            metric: "chamfer_per_s",
+            value: 1.5,
+            unit: "1/s",
+            parameters,
+        };
+        let line: serde_json::Value = serde_json::to_value(&record).unwrap();
+        assert_eq!(
+            line,
+            serde_json::json!({"bench": "metrics", "metric": "chamfer_per_s", "value": 1.5,
+                "unit": "1/s", "threads": 2})
+        );
     }
 }

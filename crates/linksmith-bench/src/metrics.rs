@@ -11,7 +11,7 @@ use linksmith_curve::{
 };
 use serde_json::{Map, Value};
 
-use super::{Record, Reporter};
+use crate::{Record, Reporter};
 
 const POINTS: usize = 2000;
 
@@ -67,7 +67,7 @@ fn record(
     })
 }
 
-pub fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
+pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
     let (a, b) = curves();
     let (fast_reps, slow_reps) = if quick { (20, 1) } else { (2000, 10) };
 

@@ -11,29 +11,25 @@
 use std::time::Instant;
 
 use linksmith_atlas::Atlas;
-use linksmith_learn::index::{HEADER_FILE, IndexOptions, build_index, default_index_dir};
+use linksmith_learn::index::{HEADER_FILE, IndexOptions, default_index_dir};
 use linksmith_learn::{EmbeddingIndex, IndexDtype, IndexSource, LearnedRetriever};
 use linksmith_retrieve::{ExactRetriever, Query, Retriever};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
-use super::{Record, Reporter};
-use linksmith_app::retrievers::load_model;
+use crate::{BenchOptions, Record, Reporter};
+use linksmith_app::Progress;
+use linksmith_app::retrievers::{build_index_with_progress, load_model};
 
-/// Options of this benchmark.
-pub struct RetrievalBench<'a> {
-    pub atlas: Option<&'a std::path::Path>,
-    pub model: Option<&'a std::path::Path>,
-    pub source: IndexSource,
-    pub test_curves: usize,
-    pub quick: bool,
-    pub exact: bool,
-}
-
-pub fn run(reporter: &Reporter, options: &RetrievalBench) -> anyhow::Result<()> {
+pub(crate) fn run(
+    reporter: &Reporter,
+    options: &BenchOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &std::sync::atomic::AtomicBool,
+) -> anyhow::Result<()> {
     let threads = rayon::current_num_threads();
-    let model = load_model(options.model)?;
+    let model = load_model(options.model.as_deref())?;
     let dim = model.encoder.dim();
 
     // Query latency over synthetic indexes of random unit vectors.
@@ -89,14 +85,14 @@ pub fn run(reporter: &Reporter, options: &RetrievalBench) -> anyhow::Result<()> 
     // Everything below needs a real atlas.
     let atlas_dir = options
         .atlas
-        .map(std::path::Path::to_path_buf)
+        .clone()
         .unwrap_or_else(linksmith_atlas::default_atlas_dir);
     if !atlas_dir.join("manifest.json").exists() {
-        eprintln!(
+        progress(Progress::Note(format!(
             "no atlas at {} (build one with `linksmith atlas generate` or run `synth` once): \
              skipping the index build and recall figures",
             atlas_dir.display()
-        );
+        )));
         return Ok(());
     }
     let atlas = Atlas::open(&atlas_dir)?;
@@ -131,18 +127,20 @@ pub fn run(reporter: &Reporter, options: &RetrievalBench) -> anyhow::Result<()> 
     // Recall on the atlas test subset.
     let index_dir = default_index_dir(atlas.dir(), &model.fingerprint, options.source);
     if !index_dir.join(HEADER_FILE).exists() {
-        eprintln!("building the embedding index in {}", index_dir.display());
-        build_index(
+        progress(Progress::Note(format!(
+            "building the embedding index in {}",
+            index_dir.display()
+        )));
+        build_index_with_progress(
             &atlas,
-            &model.encoder,
-            &model.fingerprint,
+            &model,
             &index_dir,
             IndexOptions {
                 dtype: IndexDtype::F16,
                 source: options.source,
             },
-            &|_| {},
-            crate::util::cancel_flag(),
+            progress,
+            cancel,
         )?;
     }
     let learned =
@@ -225,7 +223,7 @@ fn synthetic_index(rows: usize, dim: usize, seed: u64) -> EmbeddingIndex {
 
 /// The query for test mechanism `index`: its curve in a random pose (full) or a random half
 /// of it as an open stroke, prepared as `synth` prepares a target.
-pub fn test_query(atlas: &Atlas, index: usize, full: bool, seed: u64) -> anyhow::Result<Query> {
+fn test_query(atlas: &Atlas, index: usize, full: bool, seed: u64) -> anyhow::Result<Query> {
     let mut rng = ChaCha8Rng::seed_from_u64(0xBE4C_0000 + seed);
     let curve = atlas.curve(index);
     let n = curve.len();
@@ -242,7 +240,12 @@ pub fn test_query(atlas: &Atlas, index: usize, full: bool, seed: u64) -> anyhow:
         let start = rng.random_range(0..n);
         (0..=n / 2).map(|k| pose(curve[(start + k) % n])).collect()
     };
-    let target = linksmith_synth::Target::new("test", points, Some(full), 7)?;
+    let target = linksmith_synth::Target::new(
+        "test",
+        points,
+        Some(full),
+        linksmith_curve::preprocess::DEFAULT_HARMONICS,
+    )?;
     Ok(Query {
         curve: target.query.clone(),
         target: target.points.clone(),

@@ -15,11 +15,11 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
-use super::{Record, Reporter};
+use crate::{Record, Reporter};
 
 const BATCH: usize = 64;
 
-pub fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
+pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
     let budget = Duration::from_millis(if quick { 30 } else { 700 });
     let all_threads = rayon::current_num_threads();
     let mut thread_counts = vec![1];

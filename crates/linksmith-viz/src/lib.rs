@@ -8,7 +8,9 @@
 //!   prepares the frames.
 //! * [`render_png`] rasterises any SVG (resvg); [`animated_gif`] encodes the animation.
 //!   Raster output has no text: resvg is built without fonts.
-//! * [`line_plot`] and [`curve_grid`]: plots as SVG strings.
+//! * [`line_plot`] and [`curve_grid`]: plots as SVG strings; [`mechanism_grid_svg`] a grid of
+//!   small mechanisms with their paths (atlas samples); [`preprocessing_svg`] a target as
+//!   read, resampled and smoothed.
 //! * [`report`]: [`render_synthesis_report`] and [`render_eval_report`], one HTML file each,
 //!   from the plain data structs [`SynthesisReport`] and [`EvalReport`].
 //! * [`demo`]: synthetic data for trying the renderers.
@@ -32,7 +34,9 @@ mod animate;
 pub mod demo;
 mod error;
 mod fmt;
+mod grid;
 mod plot;
+mod preprocessing;
 mod raster;
 pub mod report;
 mod still;
@@ -42,7 +46,9 @@ pub use animate::{
 };
 pub use error::{Error, Result};
 pub use fmt::significant;
+pub use grid::{MechanismCell, mechanism_grid_svg};
 pub use plot::{CurveStyle, GridCell, GridOptions, LinePlotOptions, curve_grid, line_plot};
+pub use preprocessing::preprocessing_svg;
 pub use raster::{GifOptions, MAX_SIDE, animated_gif, render_png};
 pub use report::{
     CandidateView, EvalGridCell, EvalReport, EvalRow, JointSweepPoint, SolutionView,

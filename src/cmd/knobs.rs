@@ -1,0 +1,206 @@
+//! The argument groups several subcommands share, each mapping onto one library options
+//! value: the synthesis options of `synth` and `eval` ([`SynthesisOptions`]) and the
+//! layering options of `layers` and `build` ([`LayerOptions`]).
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use linksmith_app::retrievers::{Mode, Retrievers};
+use linksmith_make::LayerOptions;
+use linksmith_synth::SynthesisOptions;
+
+/// The pipeline's knobs, shared by `synth` and `eval`; unset ones keep the library defaults
+/// (`SynthesisOptions::default()`, or `::reference()` with `--preset reference`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct Knobs {
+    /// `default` (deeper refinement, the benchmark-winning settings) or `reference` (the
+    /// LInK reference's schedule: keep 30, 150 iterations, OD weight 0.25, plain Chamfer).
+    #[arg(help_heading = "Effort", long, default_value = "default", value_parser = ["default", "reference"])]
+    pub preset: String,
+    /// Only mechanisms with at most this many joints: 5 is a four-bar with a coupler point,
+    /// 7 a six-bar, 9 an eight-bar (each extra dyad adds two joints). `eval` accepts it several times (`--max-joints 7 --max-joints 11`) and
+    /// runs the suite once per limit.
+    #[arg(help_heading = "Constraints", long, action = clap::ArgAction::Append)]
+    pub max_joints: Vec<usize>,
+    /// Candidates taken from retrieval [default: 1500].
+    #[arg(help_heading = "Effort", long)]
+    pub retrieve: Option<usize>,
+    /// Candidates kept after re-ranking; all get stage-1 refinement [default: 300].
+    #[arg(help_heading = "Effort", long)]
+    pub rerank: Option<usize>,
+    /// BFGS iterations in stage 1 [default: 10].
+    #[arg(help_heading = "Effort", long)]
+    pub stage1_iterations: Option<usize>,
+    /// Crank samples in stage 1 [default: 200].
+    #[arg(help_heading = "Effort", long)]
+    pub stage1_steps: Option<usize>,
+    /// Candidates kept for stage 2 [default: 60; reference 30].
+    #[arg(help_heading = "Effort", long)]
+    pub keep: Option<usize>,
+    /// BFGS iterations in stage 2 [default: 500; reference 150].
+    #[arg(help_heading = "Effort", long)]
+    pub stage2_iterations: Option<usize>,
+    /// Crank samples in stage 2; the final check always uses 2000 [default: 2000].
+    #[arg(help_heading = "Effort", long)]
+    pub stage2_steps: Option<usize>,
+    /// Weight of the ordered distance in the objective [default: 5; reference 0.25].
+    #[arg(help_heading = "Effort", long)]
+    pub od_weight: Option<f64>,
+    /// Chamfer smoothing of the objective, working frame [default: 0.003; reference 0].
+    #[arg(help_heading = "Effort", long)]
+    pub chamfer_smoothing: Option<f64>,
+    /// Do not use mirror images of atlas mechanisms.
+    #[arg(help_heading = "Atlas and retrieval", long)]
+    pub no_mirror: bool,
+    /// Retrieval: `exact` (FFT ordered distance over the whole atlas), `learned` (the
+    /// contrastive model's embedding index) or `auto` (exact for closed targets, learned
+    /// for open ones).
+    #[arg(help_heading = "Atlas and retrieval", long, default_value = "auto")]
+    pub retriever: Mode,
+    /// Model directory for the learned retriever (default: the model built into linksmith).
+    #[arg(help_heading = "Atlas and retrieval", long)]
+    pub model: Option<PathBuf>,
+    /// Embedding index of the learned retriever (default: inside the atlas directory, built
+    /// on first use for the default atlas; `linksmith index` builds one for another atlas).
+    #[arg(help_heading = "Atlas and retrieval", long)]
+    pub index: Option<PathBuf>,
+    /// 0: start from the retrieved mechanisms as they are; other values jitter the starts
+    /// (deterministically), to explore other local optima.
+    #[arg(help_heading = "Effort", long, default_value_t = 0)]
+    pub seed: u64,
+    /// Smallest transmission angle in degrees (0..60) that any dyad may reach anywhere in the
+    /// motion (0 = collinear links, a dead centre); every solution is certified to turn
+    /// through its whole range in any case [default: 10].
+    #[arg(help_heading = "Constraints", long, value_name = "DEG")]
+    pub min_transmission: Option<f64>,
+    /// Largest extent: the box holding every joint over the whole motion has a diagonal at
+    /// most K times the target's box diagonal [default: 5].
+    #[arg(
+        help_heading = "Constraints",
+        long,
+        value_name = "K",
+        conflicts_with = "no_max_extent"
+    )]
+    pub max_extent: Option<f64>,
+    /// No limit on the extent.
+    #[arg(help_heading = "Constraints", long)]
+    pub no_max_extent: bool,
+    /// Every fixed pivot inside this box, in the target's units: `x0,y0,x1,y1`.
+    #[arg(help_heading = "Constraints", long, value_name = "X0,Y0,X1,Y1", value_parser = parse_box, allow_hyphen_values = true)]
+    pub ground_box: Option<[f64; 4]>,
+    /// No link shorter than this, in the target's units.
+    #[arg(help_heading = "Constraints", long, value_name = "L")]
+    pub min_link: Option<f64>,
+    /// Also return the joints-versus-error front: the best verified solution at each joint
+    /// count (best four-bar, six-bar, ...), from the same run.
+    #[arg(help_heading = "Constraints", long)]
+    pub front: bool,
+}
+
+/// `x0,y0,x1,y1` as four numbers.
+fn parse_box(text: &str) -> Result<[f64; 4], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("expected four numbers x0,y0,x1,y1, got {text:?} ({e})"))?;
+    <[f64; 4]>::try_from(values).map_err(|v| {
+        format!(
+            "expected four numbers x0,y0,x1,y1, got {} in {text:?}",
+            v.len()
+        )
+    })
+}
+
+impl Knobs {
+    /// The retrievers these flags select (`default_atlas`: no --atlas was given).
+    pub fn retrievers(&self, default_atlas: bool) -> Retrievers {
+        Retrievers::new(
+            self.retriever,
+            self.model.clone(),
+            self.index.clone(),
+            default_atlas,
+        )
+    }
+
+    /// The options these flags describe.
+    pub fn options(&self) -> SynthesisOptions {
+        let base = if self.preset == "reference" {
+            SynthesisOptions::reference()
+        } else {
+            SynthesisOptions::default()
+        };
+        SynthesisOptions {
+            retrieve: self.retrieve.unwrap_or(base.retrieve),
+            rerank: self.rerank.unwrap_or(base.rerank),
+            stage1_iterations: self.stage1_iterations.unwrap_or(base.stage1_iterations),
+            stage1_steps: self.stage1_steps.unwrap_or(base.stage1_steps),
+            keep: self.keep.unwrap_or(base.keep),
+            stage2_iterations: self.stage2_iterations.unwrap_or(base.stage2_iterations),
+            stage2_steps: self.stage2_steps.unwrap_or(base.stage2_steps),
+            max_joints: self.max_joints.first().copied(),
+            allow_mirror: !self.no_mirror,
+            od_weight: self.od_weight.unwrap_or(base.od_weight),
+            chamfer_smoothing: self.chamfer_smoothing.unwrap_or(base.chamfer_smoothing),
+            seed: self.seed,
+            min_transmission_deg: self.min_transmission.unwrap_or(base.min_transmission_deg),
+            max_extent: if self.no_max_extent {
+                None
+            } else {
+                self.max_extent.or(base.max_extent)
+            },
+            ground_box: self.ground_box,
+            min_link: self.min_link,
+            front: self.front,
+            ..base
+        }
+    }
+}
+
+/// Layering options shared by `layers` and `build`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LayerArgs {
+    /// Crank angles analysed over the crank-angle range.
+    #[arg(long, default_value_t = 200, value_parser = crate::util::parse_steps)]
+    pub steps: usize,
+    /// Pin clearance in the mechanism's units (default: 0.001 x the median link length).
+    #[arg(long)]
+    pub clearance: Option<f64>,
+    /// Also count a pin that jumps across a link between two analysed angles.
+    #[arg(long)]
+    pub sweep: bool,
+    /// MILP time limit in seconds.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
+    pub time_limit: f64,
+    /// Fail when more layers than this are needed.
+    #[arg(long)]
+    pub max_layers: Option<usize>,
+    /// Every link a bar of its own: do not cut rigid (triangulated) groups of links as
+    /// plates.
+    #[arg(long)]
+    pub no_plates: bool,
+}
+
+fn positive_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!(
+            "expected a positive number of seconds, got {text:?}"
+        )),
+    }
+}
+
+impl LayerArgs {
+    /// The library options.
+    pub fn options(&self) -> LayerOptions {
+        LayerOptions {
+            steps: self.steps,
+            clearance: self.clearance,
+            sweep: self.sweep,
+            time_limit: Duration::from_secs_f64(self.time_limit),
+            max_layers: self.max_layers,
+            plates: !self.no_plates,
+            ..LayerOptions::default()
+        }
+    }
+}
