@@ -9,13 +9,15 @@ use linksmith_app::retrievers::{Mode, Retrievers};
 use linksmith_make::LayerOptions;
 use linksmith_synth::SynthesisOptions;
 
-/// The pipeline's knobs, shared by `synth` and `eval`; unset ones keep the library defaults
-/// (`SynthesisOptions::default()`, or `::reference()` with `--preset reference`).
+/// The pipeline's knobs, shared by `synth` and `eval`; unset ones keep the preset's values
+/// (`SynthesisOptions::preset`).
 #[derive(clap::Args, Clone, Debug)]
 pub struct Knobs {
     /// `default` (deeper refinement, the benchmark-winning settings) or `reference` (the
     /// LInK reference's schedule: keep 30, 150 iterations, OD weight 0.25, plain Chamfer).
-    #[arg(help_heading = "Effort", long, default_value = "default", value_parser = ["default", "reference"])]
+    #[arg(help_heading = "Effort", long, default_value = "default", value_parser = clap::builder::PossibleValuesParser::new(
+        SynthesisOptions::PRESETS.map(|(name, help)| clap::builder::PossibleValue::new(name).help(help))
+    ))]
     pub preset: String,
     /// Only mechanisms with at most this many joints: 5 is a four-bar with a coupler point,
     /// 7 a six-bar, 9 an eight-bar (each extra dyad adds two joints). `eval` accepts it several times (`--max-joints 7 --max-joints 11`) and
@@ -125,11 +127,8 @@ impl Knobs {
 
     /// The options these flags describe.
     pub fn options(&self) -> SynthesisOptions {
-        let base = if self.preset == "reference" {
-            SynthesisOptions::reference()
-        } else {
-            SynthesisOptions::default()
-        };
+        // clap admits only the library's preset names.
+        let base = SynthesisOptions::preset(&self.preset).unwrap_or_default();
         SynthesisOptions {
             retrieve: self.retrieve.unwrap_or(base.retrieve),
             rerank: self.rerank.unwrap_or(base.rerank),

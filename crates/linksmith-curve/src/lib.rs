@@ -14,6 +14,8 @@
 //!   and subgradients for optimisers.
 //! * [`registration`]: [`register`], the exact best similarity transform under ordered
 //!   correspondence.
+//! * [`correlation`]: the workspace's one FFT engine (plans, scratch, cyclic
+//!   cross-correlation), used by the metrics, the smoothing and the exact retriever.
 //!
 //! ```
 //! use linksmith_curve::{ordered_distance, resample, rotate};
