@@ -197,6 +197,10 @@ impl FabricationOptions {
     }
 }
 
+/// Longest part the cutting sheets accept, mm: no laser bed, CNC table or printer cuts a
+/// link of 10 m, so a longer one means a wrong scale, not a part.
+pub const MAX_PART_MM: f64 = 10_000.0;
+
 /// Checks that every part of `layering` can be cut at the scale, hole diameter, bar width
 /// and minimum wall of `options`, and returns the scale.
 ///
@@ -231,9 +235,25 @@ pub fn check_cuttable(
             )],
         });
     }
-    let need = hole + wall;
     let positions = mechanism.positions();
     let edges = mechanism.edges();
+    let longest = edges
+        .iter()
+        .map(|&[i, j]| {
+            let (a, b) = (positions[i], positions[j]);
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        })
+        .fold(0.0, f64::max);
+    if !(longest * k <= MAX_PART_MM) {
+        return Err(Error::CannotCut {
+            problems: vec![format!(
+                "any part at {k:.4e} mm per unit: the longest link would be {:.3e} mm, beyond the {MAX_PART_MM} mm a cutting sheet can hold (use a scale of at most {:.4e} mm per unit)",
+                longest * k,
+                MAX_PART_MM / longest.max(f64::MIN_POSITIVE)
+            )],
+        });
+    }
+    let need = hole + wall;
     let fix = |units: f64, mm: f64| {
         let smaller = mm - wall;
         format!(
@@ -1221,6 +1241,27 @@ mod tests {
             ..FabricationOptions::default()
         };
         assert!(check_cuttable(&m, &layering, &options).is_ok());
+    }
+
+    #[test]
+    fn a_scale_that_makes_parts_kilometres_long_is_refused() {
+        let (m, layering) = layered(COUPLER_PLATE);
+        // The longest link (1-4) is 49.24 units: at 1e300 mm per unit an SVG was 4.6e302 mm
+        // wide.
+        for k in [1e300, 204.0] {
+            let options = FabricationOptions {
+                mm_per_unit: Some(k),
+                ..FabricationOptions::default()
+            };
+            let found = problems(check_cuttable(&m, &layering, &options));
+            assert!(found[0].contains("longest link"), "{found:?}");
+            assert!(found[0].contains("at most 2.0307e2 mm per unit"), "{found:?}");
+        }
+        let fits = FabricationOptions {
+            mm_per_unit: Some(203.0),
+            ..FabricationOptions::default()
+        };
+        assert!(check_cuttable(&m, &layering, &fits).is_ok());
     }
 
     #[test]
