@@ -25,7 +25,7 @@ pub enum Error {
     FileTooLarge {
         /// The file.
         path: PathBuf,
-        /// Its size in bytes.
+        /// Its size in bytes (for a device or a pipe, the bytes read: one past the limit).
         size: u64,
         /// The limit in bytes.
         limit: u64,
@@ -56,7 +56,7 @@ pub enum Error {
         line: usize,
         /// 1-based column (characters).
         column: usize,
-        /// The cell text.
+        /// The cell text (cut to 60 characters).
         text: String,
     },
     /// A cell is a number but NaN or infinite.
@@ -68,7 +68,7 @@ pub enum Error {
         line: usize,
         /// 1-based column (or, for JSON, the 1-based point index).
         column: usize,
-        /// The offending value as text.
+        /// The offending value as text (cut to 60 characters).
         text: String,
     },
     /// A coordinate so large that distances between points would overflow.
@@ -100,7 +100,7 @@ pub enum Error {
         column: usize,
         /// Number of cells found.
         found: usize,
-        /// The row text.
+        /// The row text (cut to 60 characters).
         row: String,
     },
     /// Two separators with nothing between them.
@@ -112,7 +112,7 @@ pub enum Error {
         line: usize,
         /// 1-based column.
         column: usize,
-        /// The row text.
+        /// The row text (cut to 60 characters).
         row: String,
     },
     /// JSON that does not parse.
@@ -158,6 +158,72 @@ pub enum Error {
         position: usize,
         /// What is wrong, with the offending text.
         message: String,
+    },
+    /// A number written in SVG path data (or in a `points` list) beyond the coordinates
+    /// accepted: [`crate::io::MAX_COORDINATE`], or, in a document, what usvg's f32 holds.
+    #[error(
+        "{source_name}: the number {text} at character {position} of the {attribute} is too large: {reason}"
+    )]
+    SvgNumberTooLarge {
+        /// File name or other label of the input (with the element, in a document).
+        source_name: String,
+        /// `"path data"` or `"points attribute"`.
+        attribute: &'static str,
+        /// 1-based character position of the number in the attribute.
+        position: usize,
+        /// The number as written.
+        text: String,
+        /// Its value.
+        value: f64,
+        /// The largest magnitude accepted.
+        max: f64,
+        /// Why, with the bound.
+        reason: &'static str,
+    },
+    /// A path command whose points (end or control points, relative coordinates added up,
+    /// or an arc's bulge) lie beyond the coordinates accepted, though every number written
+    /// is within them.
+    #[error(
+        "{source_name}: the {command:?} command at character {position} of the path data reaches {value:e}: {reason}"
+    )]
+    SvgPointTooLarge {
+        /// File name or other label of the input (with the element, in a document).
+        source_name: String,
+        /// The command letter (the previous one for an implicitly repeated command).
+        command: char,
+        /// 1-based character position of the command (or of its repeated coordinates).
+        position: usize,
+        /// The coordinate reached.
+        value: f64,
+        /// The largest magnitude accepted.
+        max: f64,
+        /// Why, with the bound.
+        reason: &'static str,
+    },
+    /// An SVG attribute, other than path data, that would make usvg pass the shape over
+    /// silently (a `points` list cut short, a transform that overflows or scales to nothing).
+    #[error("{source_name}: invalid {attribute} attribute {value:?}: {message}")]
+    SvgAttribute {
+        /// File name or other label of the input, with the element.
+        source_name: String,
+        /// The attribute's name.
+        attribute: String,
+        /// Its value (cut to 60 characters).
+        value: String,
+        /// What is wrong, with the position where there is one.
+        message: String,
+    },
+    /// Path data or shapes with more segments than a curve is read from.
+    #[error(
+        "{source_name}: the drawing has {segments} segments, over the limit of {max}; simplify it"
+    )]
+    TooManySegments {
+        /// File name or other label of the input.
+        source_name: String,
+        /// Segments found (counted up to the first past the limit).
+        segments: usize,
+        /// The limit, [`crate::svg::MAX_SEGMENTS`].
+        max: usize,
     },
     /// An SVG document that draws no shape (no path, rect, circle, ellipse, line, polyline
     /// or polygon that usvg renders).
@@ -217,6 +283,18 @@ pub enum Error {
         distinct: usize,
         /// All points found.
         total: usize,
+    },
+    /// The points span less than [`crate::io::MIN_EXTENT`].
+    #[error(
+        "{source_name}: the curve spans only {extent:e} (it must span at least {min:e}, or squared distances underflow); scale the curve up"
+    )]
+    TooSmall {
+        /// File name or other label of the input.
+        source_name: String,
+        /// The larger side of the points' bounding box.
+        extent: f64,
+        /// The smallest extent accepted.
+        min: f64,
     },
     /// All points coincide: the curve has zero arc length.
     #[error("{source_name}: the curve has zero length (all {total} points are at ({x}, {y}))")]

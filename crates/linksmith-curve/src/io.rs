@@ -4,17 +4,20 @@
 //!   comma, a semicolon, a tab or spaces (runs of whitespace count once; whitespace around a
 //!   comma or semicolon is allowed). Blank lines are skipped, and `#` starts a comment that
 //!   runs to the end of the line. The first non-comment line may be a header whose cells are
-//!   all non-numeric (`x,y`). Rows must have exactly two cells: extra columns are an error
+//!   all non-numeric (`x,y`; a cell that starts like a number, such as `1.2.3`, is a broken
+//!   number, not a header). Rows must have exactly two cells: extra columns are an error
 //!   (rather than silently dropping data), naming the first extra cell.
-//! * **JSON** (`.json`): `[[x, y], ...]` or `{"points": [[x, y], ...]}`.
+//! * **JSON** (`.json`): `[[x, y], ...]` or `{"points": [[x, y], ...]}` (a leading byte
+//!   order mark is skipped, as in CSV).
 //! * **SVG** (`.svg`): the **first** `<path>` element drawn (without one, the first rect,
 //!   circle, ellipse, line, polyline or polygon), or the element [`ReadOptions::svg_path_id`]
 //!   names, as drawn: every `transform` applied (see [`crate::svg`]). y is flipped (SVG's y axis points down)
 //!   so the curve appears upright. A document sized in mm, cm, in, pt or pc gives points in
 //!   that unit, named in [`RawCurve::units`].
 //!
-//! Every reader checks the result ([`validate`]): at least 3 distinct points, all finite,
-//! positive length. Files over [`MAX_FILE_BYTES`] are refused before reading.
+//! Every reader checks the result ([`validate`]): at least 3 distinct points, all finite
+//! and within [`MAX_COORDINATE`], positive length, spanning at least [`MIN_EXTENT`]. Files
+//! over [`MAX_FILE_BYTES`] are refused before reading.
 
 use std::path::Path;
 
@@ -75,7 +78,24 @@ pub fn read_curve_with(path: impl AsRef<Path>, options: &ReadOptions) -> Result<
             limit: MAX_FILE_BYTES,
         });
     }
-    let bytes = std::fs::read(path).map_err(io_error)?;
+    // Read at most one byte past the limit: a device or a pipe (a link to `/dev/zero`
+    // named `.csv`) has no size to check first, and would be read without end.
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(
+            std::fs::File::open(path).map_err(io_error)?,
+            MAX_FILE_BYTES + 1,
+        ),
+        &mut bytes,
+    )
+    .map_err(io_error)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(Error::FileTooLarge {
+            path: path.to_path_buf(),
+            size: bytes.len() as u64,
+            limit: MAX_FILE_BYTES,
+        });
+    }
     let text = String::from_utf8_lossy(&bytes);
     let (points, units) = match extension.as_str() {
         "json" => (parse_json(&text, &source_name)?, None),
@@ -99,8 +119,13 @@ pub fn read_curve_with(path: impl AsRef<Path>, options: &ReadOptions) -> Result<
 /// overflow (a circle of radius 1e300 gave infinite arc lengths and null distances).
 pub const MAX_COORDINATE: f64 = 1e100;
 
+/// Smallest extent accepted (the larger side of the bounding box): squared distances
+/// between points stay far from underflow. A path of subnormal coordinates (`1e-320`) had 3
+/// distinct points but resampled to a single one.
+pub const MIN_EXTENT: f64 = 1e-100;
+
 /// Checks a point list: non-empty, finite, within [`MAX_COORDINATE`], positive length, at
-/// least 3 distinct points.
+/// least 3 distinct points, spanning at least [`MIN_EXTENT`].
 pub fn validate(points: &[[f64; 2]], source_name: &str) -> Result<()> {
     let Some(&first) = points.first() else {
         return Err(Error::Empty {
@@ -149,6 +174,21 @@ pub fn validate(points: &[[f64; 2]], source_name: &str) -> Result<()> {
             total: points.len(),
         });
     }
+    let (mut low, mut high) = (first, first);
+    for p in points {
+        for c in 0..2 {
+            low[c] = low[c].min(p[c]);
+            high[c] = high[c].max(p[c]);
+        }
+    }
+    let extent = (high[0] - low[0]).max(high[1] - low[1]);
+    if extent < MIN_EXTENT {
+        return Err(Error::TooSmall {
+            source_name: source_name.to_string(),
+            extent,
+            min: MIN_EXTENT,
+        });
+    }
     Ok(())
 }
 
@@ -194,6 +234,18 @@ fn split_cells(row: &str) -> std::result::Result<Vec<Cell<'_>>, usize> {
     Ok(cells)
 }
 
+/// A header cell: not a number, nor something that starts like one (`1.2.3` is a broken
+/// number, not a column name, and a first row of them is an error rather than a header
+/// dropped without a word).
+fn is_header_cell(text: &str) -> bool {
+    if text.parse::<f64>().is_ok() {
+        return false;
+    }
+    let rest = text.strip_prefix(['+', '-']).unwrap_or(text);
+    let rest = rest.strip_prefix('.').unwrap_or(rest);
+    !rest.starts_with(|c: char| c.is_ascii_digit())
+}
+
 /// Parses CSV-like text (see the module docs); `source_name` labels error messages.
 pub fn parse_csv(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
     let mut points = Vec::new();
@@ -212,11 +264,11 @@ pub fn parse_csv(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
             source_name: source_name.to_string(),
             line,
             column,
-            row: row.trim().to_string(),
+            row: cut(row.trim()),
         })?;
         let first_content = !seen_content;
         seen_content = true;
-        if first_content && cells.iter().all(|c| c.text.parse::<f64>().is_err()) {
+        if first_content && cells.iter().all(|c| is_header_cell(c.text)) {
             continue; // header
         }
         if cells.len() != 2 {
@@ -229,7 +281,7 @@ pub fn parse_csv(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
                 line,
                 column,
                 found: cells.len(),
-                row: row.trim().to_string(),
+                row: cut(row.trim()),
             });
         }
         let mut point = [0.0; 2];
@@ -238,14 +290,14 @@ pub fn parse_csv(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
                 source_name: source_name.to_string(),
                 line,
                 column: cell.column,
-                text: cell.text.to_string(),
+                text: cut(cell.text),
             })?;
             if !value.is_finite() {
                 return Err(Error::NonFinite {
                     source_name: source_name.to_string(),
                     line,
                     column: cell.column,
-                    text: cell.text.to_string(),
+                    text: cut(cell.text),
                 });
             }
             if value.abs() > MAX_COORDINATE {
@@ -267,6 +319,8 @@ pub fn parse_csv(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
 
 /// Parses `[[x, y], ...]` or `{"points": [[x, y], ...]}`.
 pub fn parse_json(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
+    // A byte order mark (as some Windows editors write) is not JSON, but no content either.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     if text.trim().is_empty() {
         return Err(Error::Empty {
             source_name: source_name.to_string(),
@@ -334,6 +388,15 @@ pub fn parse_json(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
     }
     validate(&points, source_name)?;
     Ok(points)
+}
+
+/// `text` for a message: at most 60 characters, `...` marking a cut (a row or a number can
+/// be megabytes long).
+fn cut(text: &str) -> String {
+    match text.char_indices().nth(60) {
+        Some((end, _)) => format!("{}...", &text[..end]),
+        None => text.to_string(),
+    }
 }
 
 fn brief(value: &serde_json::Value) -> String {

@@ -10,11 +10,16 @@
 //! every shape inside it, joined in order). Shapes that are not rendered (under
 //! `display="none"`, in `<defs>` unless used) are not found; shapes with no fill and no
 //! stroke or `visibility="hidden"` are, since a guide curve needs no ink.
-//! Text and images are ignored, and images are never loaded. Path data with an error is an
-//! error naming the `<path>` and the character (a browser would draw it up to the error: a
-//! target cut short would be a silently wrong answer).
-//! usvg keeps coordinates in f32
-//! and replaces arcs (also those of circles, ellipses and rounded rectangles) by cubic
+//! Text and images are ignored, and images are never loaded. Path data or a `points` list
+//! with an error is an error naming the element and the character (a browser would draw it
+//! up to the error: a target cut short would be a silently wrong answer); so is data that
+//! usvg's own parser stops on, where its grammar is stricter than the specification's
+//! (whitespace between an arc flag and the comma after it). usvg keeps coordinates in f32
+//! and passes over, without a word, shapes it cannot hold (a coordinate beyond f32, a width
+//! whose f32 overflows) or draw (under a transform infinite in f32 or scaling to nothing):
+//! another shape would be read instead, so a written number beyond +-1.7e38 (half the
+//! largest f32), and such a transform over a shape that could be read, are errors naming
+//! the element. usvg replaces arcs (also those of circles, ellipses and rounded rectangles) by cubic
 //! Béziers within 0.1 user units, at least one per quarter turn: within about 3e-4 of the
 //! radius.
 //!
@@ -28,10 +33,22 @@
 //! S Q T A Z`, absolute (upper case) and relative (lower case), with implicit repeated
 //! commands (extra coordinate sets repeat the command; after `M`/`m` they are `L`/`l`),
 //! numbers in every SVG form (`-1-2`, `.5.5`, `1e-3`) and compact arc flags
-//! (`a1 1 0 0110 10`). Errors give the character position.
+//! (`a1 1 0 0110 10`). Errors give the character position: a number written beyond
+//! +-1e100 ([`crate::io::MAX_COORDINATE`]) is named as written, and a command whose points
+//! go beyond it (relative coordinates adding up, an arc bulging out) is named by its letter.
+//! Arcs f64 cannot draw are errors too: a rotation beyond +-1e9 degrees, a radius over 1e12
+//! times the distance between the arc's ends.
+//!
+//! In documents, what usvg would take without end is refused before it runs: an arc,
+//! circle or ellipse it would turn into over 4096 cubic curves (radii beyond about 4e20),
+//! and documents that would draw over [`MAX_SEGMENTS`] segments, every `<use>` copy
+//! counted (a few hundred bytes of `<use>` copies of copies can ask for billions). So are
+//! radii up to 1e-5, which usvg draws as straight lines where browsers draw the curve.
 //!
 //! Sampling (both): every curved segment (Bezier or arc) is sampled at [`SEGMENT_SAMPLES`]
-//! points uniform in its parameter, straight segments by their end points; the resulting
+//! points uniform in its parameter (fewer past `MAX_DENSE_POINTS / SEGMENT_SAMPLES` curved
+//! segments: see [`MAX_DENSE_POINTS`]; more than [`MAX_SEGMENTS`] segments are an error),
+//! straight segments by their end points; the resulting
 //! dense polyline is then resampled to [`SVG_SAMPLES`] points equidistant along its arc
 //! length (as a closed curve, with no repeated end point, when the path is one subpath ended
 //! by `Z`). Several subpaths (or shapes) are joined in order, the jump between them becoming
@@ -126,26 +143,11 @@ pub fn parse_svg_with(text: &str, source_name: &str, options: &SvgOptions) -> Re
             root.tag_name().name()
         )));
     }
-    // usvg draws path data up to its first error, as browsers do; a target curve cut short
-    // would be a silently wrong answer, so every `<path>`'s data is checked here first.
-    for (index, node) in original
-        .descendants()
-        .filter(|n| n.is_element() && n.tag_name().name() == "path")
-        .enumerate()
-    {
-        let Some(d) = node.attribute("d") else {
-            continue;
-        };
-        let which = node
-            .attribute("id")
-            .map(|id| format!("{source_name} <path id=\"{id}\">"))
-            .unwrap_or_else(|| format!("{source_name} <path> number {}", index + 1));
-        if let Err(error) = path_data_to_points(d, &which)
-            && !matches!(error, Error::TooFewPoints { .. } | Error::Empty { .. })
-        {
-            return Err(error);
-        }
-    }
+    // usvg draws path data and points lists up to their first error, as browsers do; a
+    // target curve cut short would be a silently wrong answer, so they are checked here
+    // first. So are coordinates beyond f32 and transforms usvg cannot draw under: usvg
+    // passes those shapes over without a word, and another shape would be read instead.
+    check_shapes(&original, options, source_name)?;
     let tagged = match options.path_id {
         None => tag_path_elements(text, &original),
         Some(_) => None,
@@ -168,6 +170,381 @@ pub fn parse_svg_with(text: &str, source_name: &str, options: &SvgOptions) -> Re
         points,
         units: page.units,
     })
+}
+
+/// The checks [`parse_svg_with`] makes before usvg reads the document: every `<path>`'s
+/// data and every `<polyline>`'s and `<polygon>`'s points parse to the end, with no number
+/// beyond [`DOCUMENT_BOUND`]; no transform above the shapes that could be read makes usvg
+/// pass them over; and what usvg would draw stays within [`MAX_SEGMENTS`] and
+/// [`MAX_ARC_WORK`], `<use>` copies included.
+fn check_shapes(xml: &roxmltree::Document, options: &SvgOptions, source_name: &str) -> Result<()> {
+    let mut counts = std::collections::HashMap::<&str, usize>::new();
+    let mut loads = std::collections::HashMap::new();
+    for node in xml.descendants().filter(|n| n.is_element()) {
+        let name = node.tag_name().name();
+        if !matches!(
+            name,
+            "path" | "polyline" | "polygon" | "circle" | "ellipse" | "rect" | "line"
+        ) {
+            continue;
+        }
+        let count = counts.entry(name).or_default();
+        *count += 1;
+        let which = node
+            .attribute("id")
+            .map(|id| format!("{source_name} <{name} id=\"{id}\">"))
+            .unwrap_or_else(|| format!("{source_name} <{name}> number {count}"));
+        let load = match name {
+            "path" => match node.attribute("d") {
+                Some(d) => {
+                    let load = check_path_data(d, &which)?;
+                    check_usvg_reads_path(d, &which)?;
+                    load
+                }
+                None => Load::default(),
+            },
+            "polyline" | "polygon" => match node.attribute("points") {
+                Some(points) => Load {
+                    segments: check_points(points, &which)? as f64,
+                    work: 0.0,
+                },
+                None => Load::default(),
+            },
+            "line" => Load {
+                segments: 2.0,
+                work: 0.0,
+            },
+            _ => {
+                // Circles and ellipses are four arcs, a rectangle four lines and, when
+                // rounded, four quarter arcs: as many cubics as a whole turn.
+                let radii: Vec<(&str, f64)> = ["r", "rx", "ry"]
+                    .into_iter()
+                    .filter_map(|a| Some((a, length_px(node.attribute(a)?)?)))
+                    .collect();
+                // A rectangle's corners cut by a line instead are within 1e-5 of the arcs.
+                if let Some(&(attribute, radius)) = radii
+                    .iter()
+                    .find(|(_, r)| name != "rect" && *r > 0.0 && *r <= KURBO_LINE_RADIUS)
+                {
+                    return Err(Error::SvgAttribute {
+                        source_name: which,
+                        attribute: attribute.into(),
+                        value: cut(node.attribute(attribute).unwrap_or(""), 60),
+                        message: format!("a radius of {radius:e} px: {TINY_ARC}"),
+                    });
+                }
+                let (attribute, radius) = radii
+                    .into_iter()
+                    .fold(("r", 0.0f64), |m, (a, r)| if r > m.1 { (a, r) } else { m });
+                let cubics = if radius > 0.0 {
+                    turn_cubics(radius)
+                } else {
+                    0.0
+                };
+                if cubics.is_nan() || cubics > MAX_ARC_CUBICS {
+                    return Err(Error::SvgAttribute {
+                        source_name: which,
+                        attribute: attribute.into(),
+                        value: cut(node.attribute(attribute).unwrap_or(""), 60),
+                        message: too_many_cubics(cubics),
+                    });
+                }
+                Load {
+                    segments: 5.0 + cubics,
+                    work: 0.0,
+                }
+            }
+        };
+        loads.insert(node.id(), load);
+    }
+    let ids: std::collections::HashMap<&str, roxmltree::Node> = xml
+        .descendants()
+        .filter_map(|n| Some((n.attribute("id")?, n)))
+        .collect();
+    let mut memo = std::collections::HashMap::new();
+    let mut active = std::collections::HashSet::new();
+    let load = drawn_load(xml.root_element(), &loads, &ids, &mut memo, &mut active, 0);
+    let too_much = if load.segments > MAX_SEGMENTS as f64 {
+        Some(format!(
+            "usvg would draw about {:.3e} segments (arcs as cubic curves, and every copy <use> makes), over the limit of {MAX_SEGMENTS}",
+            load.segments
+        ))
+    } else if load.work > MAX_ARC_WORK {
+        Some(format!(
+            "usvg would take about {:.3e} steps to turn the arcs of its path data into cubic curves, over the limit of {MAX_ARC_WORK:e}",
+            load.work
+        ))
+    } else {
+        None
+    };
+    if let Some(message) = too_much {
+        return Err(Error::SvgDocument {
+            source_name: source_name.to_string(),
+            message: format!("{message}; simplify the drawing"),
+        });
+    }
+    check_transforms(xml, options, source_name)
+}
+
+/// What drawing a shape costs usvg: the segments it stores, and the work of turning the
+/// arcs of path data into cubic curves (svgtypes queues an arc's cubics and takes each from
+/// the front, in time that grows with the square of their number).
+#[derive(Clone, Copy, Debug, Default)]
+struct Load {
+    segments: f64,
+    work: f64,
+}
+
+impl std::ops::AddAssign for Load {
+    fn add_assign(&mut self, other: Load) {
+        self.segments += other.segments;
+        self.work += other.work;
+    }
+}
+
+/// Most cubic curves usvg may make of one arc, circle or ellipse: radii up to about 4e20.
+const MAX_ARC_CUBICS: f64 = 4096.0;
+
+/// Most work in a document's path data arcs: the sum of their cubic counts squared
+/// (2^28: a quarter of a second; a 64 MiB file of ordinary arcs needs under 1e8).
+const MAX_ARC_WORK: f64 = (1u64 << 28) as f64;
+
+/// The cubic curves kurbo (in usvg) makes of a whole turn of an ellipse whose larger
+/// radius is `radius`, at usvg's tolerance of 0.1 (`Arc::append_iter`); NaN when the
+/// radius is.
+fn turn_cubics(radius: f64) -> f64 {
+    (1.1163 * radius / 0.1).powf(1.0 / 6.0).max(4.0).ceil()
+}
+
+fn too_many_cubics(cubics: f64) -> String {
+    format!(
+        "usvg would draw it as {cubics:.3e} cubic curves (at most {MAX_ARC_CUBICS} are read, for radii up to about 4e20), which takes it time and memory without end; scale the drawing down"
+    )
+}
+
+/// kurbo (in usvg) draws an arc with a radius up to this as a straight line: browsers, as
+/// the specification says, scale the radius up to reach the end point, or draw the circle.
+const KURBO_LINE_RADIUS: f64 = 1e-5;
+
+const TINY_ARC: &str = "usvg draws arcs, circles and ellipses with a radius up to 1e-5 as straight lines (browsers draw the curve); scale the drawing up";
+
+/// A length attribute's magnitude in px (96 per inch; an em as 16 px, an ex as 8); `None`
+/// for a percentage, or what does not parse.
+fn length_px(value: &str) -> Option<f64> {
+    use svgtypes::LengthUnit;
+    let length: svgtypes::Length = value.parse().ok()?;
+    let px_per_unit = match length.unit {
+        LengthUnit::None | LengthUnit::Px => 1.0,
+        LengthUnit::Mm => 96.0 / 25.4,
+        LengthUnit::Cm => 96.0 / 2.54,
+        LengthUnit::In => 96.0,
+        LengthUnit::Pt => 96.0 / 72.0,
+        LengthUnit::Pc => 16.0,
+        LengthUnit::Em => 16.0,
+        LengthUnit::Ex => 8.0,
+        LengthUnit::Percent => return None,
+    };
+    Some(length.number.abs() * px_per_unit)
+}
+
+/// The load of drawing `node` and everything in it, a `<use>`'s target included (once per
+/// `<use>`). A `<use>` cycle counts nothing (usvg skips it), nor does nesting past usvg's
+/// depth limit (an error there).
+fn drawn_load<'a, 'input>(
+    node: roxmltree::Node<'a, 'input>,
+    own: &std::collections::HashMap<roxmltree::NodeId, Load>,
+    ids: &std::collections::HashMap<&'a str, roxmltree::Node<'a, 'input>>,
+    memo: &mut std::collections::HashMap<roxmltree::NodeId, Load>,
+    active: &mut std::collections::HashSet<roxmltree::NodeId>,
+    depth: usize,
+) -> Load {
+    if depth > usvg::DEFAULT_MAX_DEPTH as usize + 16 {
+        return Load::default();
+    }
+    if let Some(load) = memo.get(&node.id()) {
+        return *load;
+    }
+    if !active.insert(node.id()) {
+        return Load::default();
+    }
+    let mut load = own.get(&node.id()).copied().unwrap_or_default();
+    if node.tag_name().name() == "use" {
+        let href = node
+            .attribute(("http://www.w3.org/1999/xlink", "href"))
+            .or_else(|| node.attribute("href"));
+        if let Some(target) = href
+            .and_then(|h| h.strip_prefix('#'))
+            .and_then(|id| ids.get(id))
+        {
+            load += drawn_load(*target, own, ids, memo, active, depth + 1);
+        }
+    }
+    // What these hold is drawn where it is referenced (a `<use>`'s target is counted
+    // there), not where it is.
+    let referenced_only = |n: &roxmltree::Node| {
+        matches!(
+            n.tag_name().name(),
+            "defs" | "symbol" | "clipPath" | "mask" | "pattern" | "marker"
+        )
+    };
+    for child in node
+        .children()
+        .filter(|n| n.is_element() && !referenced_only(n))
+    {
+        load += drawn_load(child, own, ids, memo, active, depth + 1);
+    }
+    active.remove(&node.id());
+    memo.insert(node.id(), load);
+    load
+}
+
+/// A `points` list: numbers, an even count of them, within [`DOCUMENT_BOUND`]. Returns
+/// the number of points.
+fn check_points(points: &str, source_name: &str) -> Result<usize> {
+    let invalid = |message: String| Error::SvgAttribute {
+        source_name: source_name.to_string(),
+        attribute: "points".into(),
+        value: cut(points, 60),
+        message,
+    };
+    let mut lexer = Lexer::new(points, source_name, "points attribute", DOCUMENT_BOUND);
+    let mut count = 0usize;
+    while !lexer.at_end() {
+        lexer.number().map_err(|error| match error {
+            Error::SvgSyntax {
+                position, message, ..
+            } => invalid(format!(
+                "at character {position}: {message} (usvg would draw the points before it only)"
+            )),
+            other => other,
+        })?;
+        count += 1;
+    }
+    if count % 2 == 1 {
+        return Err(invalid(format!(
+            "it has an odd number of coordinates ({count}): the last point has no y"
+        )));
+    }
+    // usvg's own parser (svgtypes) takes one comma between numbers, not two.
+    let read = svgtypes::PointsParser::from(points).count();
+    if read < count / 2 {
+        return Err(invalid(format!(
+            "usvg reads only the first {read} of its {} points (its parser stops at a separator it does not take, such as two commas in a row)",
+            count / 2
+        )));
+    }
+    Ok(count / 2)
+}
+
+/// usvg's own path parser (svgtypes) on the same data: where it stops before the end, usvg
+/// draws the path cut short, so that is an error too. Its grammar is a little stricter
+/// than the specification's (and than [`walk_path_data`]'s): whitespace between an arc
+/// flag and the comma after it stops it, for one.
+fn check_usvg_reads_path(d: &str, source_name: &str) -> Result<()> {
+    for segment in svgtypes::PathParser::from(d) {
+        let Err(error) = segment else {
+            continue;
+        };
+        let position = match error {
+            svgtypes::Error::UnexpectedData(p)
+            | svgtypes::Error::InvalidNumber(p)
+            | svgtypes::Error::InvalidChar(_, p)
+            | svgtypes::Error::InvalidString(_, p) => p,
+            _ => d.chars().count() + 1,
+        };
+        return Err(Error::SvgSyntax {
+            source_name: source_name.to_string(),
+            position,
+            message: format!(
+                "usvg's path parser stops here ({error}) and would draw the path cut short; write the separators the usual way (for example, no space between an arc flag and the comma after it)"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Every `transform` above the shapes that could be read (with [`SvgOptions::path_id`],
+/// those of the element with the id and inside it; otherwise those of the `<path>`
+/// elements, or of every shape in a document without one) is one usvg draws under: finite
+/// in f32 and not scaling to nothing. usvg passes the shapes under any other over without
+/// a word. A transform that does not parse is ignored, by usvg as by browsers.
+fn check_transforms(
+    xml: &roxmltree::Document,
+    options: &SvgOptions,
+    source_name: &str,
+) -> Result<()> {
+    let is_shape = |n: &roxmltree::Node| {
+        n.is_element()
+            && matches!(
+                n.tag_name().name(),
+                "path" | "rect" | "circle" | "ellipse" | "line" | "polyline" | "polygon"
+            )
+    };
+    let targets: Vec<roxmltree::Node> = match options.path_id.as_deref() {
+        None => {
+            let paths: Vec<_> = xml.descendants().filter(is_path_element).collect();
+            if paths.is_empty() {
+                xml.descendants().filter(is_shape).collect()
+            } else {
+                paths
+            }
+        }
+        Some(id) => xml
+            .descendants()
+            .find(|n| !id.is_empty() && n.is_element() && n.attribute("id") == Some(id))
+            .map(|element| element.descendants().filter(|n| n.is_element()).collect())
+            .unwrap_or_default(),
+    };
+    let root = xml.root_element();
+    let mut checked = std::collections::HashSet::new();
+    for target in targets {
+        for node in target.ancestors() {
+            if node == root || !node.is_element() || !checked.insert(node.id()) {
+                break;
+            }
+            let Some(value) = node.attribute("transform") else {
+                continue;
+            };
+            let Ok(t) = value.parse::<svgtypes::Transform>() else {
+                continue;
+            };
+            let t = Transform::from_row(
+                t.a as f32, t.b as f32, t.c as f32, t.d as f32, t.e as f32, t.f as f32,
+            );
+            if t.is_valid() {
+                continue;
+            }
+            let message = if t.is_finite() {
+                "it scales to nothing (a scale factor of about 0), and usvg draws no shape under it (another shape would be read)"
+            } else {
+                "it holds a number beyond +-3.4e38, the largest f32 (usvg reads transforms in single precision), and usvg draws no shape under it (another shape would be read); scale the drawing down"
+            };
+            return Err(Error::SvgAttribute {
+                source_name: element_label(xml, node, source_name),
+                attribute: "transform".into(),
+                value: cut(value, 60),
+                message: message.into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `<name id="...">`, or `<name> number k` (the k-th element of that name), after the
+/// source name.
+fn element_label(xml: &roxmltree::Document, node: roxmltree::Node, source_name: &str) -> String {
+    let name = node.tag_name().name();
+    match node.attribute("id") {
+        Some(id) => format!("{source_name} <{name} id=\"{id}\">"),
+        None => {
+            let number = xml
+                .descendants()
+                .filter(|n| n.is_element() && n.tag_name().name() == name)
+                .position(|n| n == node)
+                .map_or(0, |k| k + 1);
+            format!("{source_name} <{name}> number {number}")
+        }
+    }
 }
 
 /// Parses SVG path data (the `d` attribute) into points (see the module docs).
@@ -520,6 +897,56 @@ fn physical_unit(root: roxmltree::Node) -> Option<(&'static str, f64)> {
     found
 }
 
+/// How large a coordinate may be, and why.
+#[derive(Clone, Copy, Debug)]
+struct Bound {
+    max: f64,
+    reason: &'static str,
+}
+
+/// Bare path data, and every curve read: [`crate::io::MAX_COORDINATE`].
+const COORDINATE_BOUND: Bound = Bound {
+    max: crate::io::MAX_COORDINATE,
+    reason: "coordinates must lie within +-1e100, or distances overflow; scale the drawing down",
+};
+
+/// Path data and points in a document: usvg reads them in f32 and drops a shape whose
+/// width or height is not a finite f32 (half the largest f32 keeps both finite), without a
+/// word: another shape would be read.
+const DOCUMENT_BOUND: Bound = Bound {
+    max: f32::MAX as f64 / 2.0,
+    reason: "coordinates in an SVG document must lie within +-1.7e38, half the largest f32 (usvg reads them in single precision, and a shape's width must be one too); scale the drawing down",
+};
+
+/// The bound `value` breaks, if any: the general one first, so that its message wins.
+fn broken_bound(value: f64, bound: Bound) -> Option<Bound> {
+    if !value.is_finite() || value.abs() > COORDINATE_BOUND.max {
+        Some(COORDINATE_BOUND)
+    } else if value.abs() > bound.max {
+        Some(bound)
+    } else {
+        None
+    }
+}
+
+/// Most points of the dense polyline that is resampled: up to
+/// `MAX_DENSE_POINTS / SEGMENT_SAMPLES` curved segments each get [`SEGMENT_SAMPLES`]
+/// samples; with more, each gets fewer (at least its end point), so that a large file of
+/// tiny curves does not need gigabytes.
+pub const MAX_DENSE_POINTS: usize = 1 << 22;
+
+/// Most segments read (all the chosen shapes together): 2^24, more than a
+/// [`crate::io::MAX_FILE_BYTES`] file of path data can hold, but not more than `<use>`
+/// copies of one path can make.
+pub const MAX_SEGMENTS: usize = 1 << 24;
+
+/// Samples per curved segment when `curved` segments are sampled.
+fn samples_per_segment(curved: usize) -> usize {
+    MAX_DENSE_POINTS
+        .checked_div(curved)
+        .map_or(SEGMENT_SAMPLES, |k| k.clamp(1, SEGMENT_SAMPLES))
+}
+
 /// Samples the chosen paths (each under its absolute transform, then `to_output`) into the
 /// dense polyline, then resamples it.
 fn sample_paths(
@@ -527,6 +954,24 @@ fn sample_paths(
     to_output: Affine,
     source_name: &str,
 ) -> Result<Vec<[f64; 2]>> {
+    let (mut segments, mut curved) = (0usize, 0usize);
+    for path in paths {
+        for segment in path.data().segments() {
+            segments += 1;
+            curved += usize::from(matches!(
+                segment,
+                PathSegment::QuadTo(..) | PathSegment::CubicTo(..)
+            ));
+        }
+        if segments > MAX_SEGMENTS {
+            return Err(Error::TooManySegments {
+                source_name: source_name.to_string(),
+                segments,
+                max: MAX_SEGMENTS,
+            });
+        }
+    }
+    let samples = samples_per_segment(curved);
     let mut out: Vec<[f64; 2]> = Vec::new();
     let mut subpaths = 0usize;
     let mut ends_closed = false;
@@ -552,12 +997,12 @@ fn sample_paths(
                 }
                 PathSegment::QuadTo(c, p) => {
                     let p = map(p);
-                    sample_quadratic(&mut out, current, map(c), p);
+                    sample_quadratic(&mut out, current, map(c), p, samples);
                     current = p;
                 }
                 PathSegment::CubicTo(c1, c2, p) => {
                     let p = map(p);
-                    sample_cubic(&mut out, current, map(c1), map(c2), p);
+                    sample_cubic(&mut out, current, map(c1), map(c2), p, samples);
                     current = p;
                 }
                 PathSegment::Close => {
@@ -573,7 +1018,35 @@ fn sample_paths(
             ends_closed = matches!(segment, PathSegment::Close);
         }
     }
+    check_outline(&out, source_name)?;
     finish(out, subpaths == 1 && ends_closed, source_name)
+}
+
+/// The drawn outline of a document's shapes within [`COORDINATE_BOUND`]: path data and
+/// points are checked as written, so a coordinate out of it comes from the transforms or
+/// the page mapping (`viewBox`, units). Said so, rather than as the "line" and "column" of
+/// a point of the polyline that [`crate::io::validate`] would name.
+fn check_outline(points: &[[f64; 2]], source_name: &str) -> Result<()> {
+    let Some((index, value)) = points.iter().enumerate().find_map(|(i, p)| {
+        p.iter()
+            .find(|v| broken_bound(**v, COORDINATE_BOUND).is_some())
+            .map(|v| (i, *v))
+    }) else {
+        return Ok(());
+    };
+    let what = if value.is_finite() {
+        format!("reaches {value:e}")
+    } else {
+        format!("becomes {value}")
+    };
+    Err(Error::SvgDocument {
+        source_name: source_name.to_string(),
+        message: format!(
+            "the shape's outline {what} (point {} of its polyline) once its transforms and the page mapping (viewBox, width and height) are applied: {}",
+            index + 1,
+            COORDINATE_BOUND.reason
+        ),
+    })
 }
 
 /// Equal up to a few f32 roundings of the larger coordinate.
@@ -598,16 +1071,40 @@ fn finish(dense: Vec<[f64; 2]>, closed: bool, source_name: &str) -> Result<Vec<[
     })
 }
 
+/// 1-based character position of byte `byte` of `text`.
+fn char_position(text: &str, byte: usize) -> usize {
+    let mut byte = byte.min(text.len());
+    while !text.is_char_boundary(byte) {
+        byte -= 1;
+    }
+    text[..byte].chars().count() + 1
+}
+
 struct Lexer<'a> {
     text: &'a str,
     bytes: &'a [u8],
     pos: usize,
     source_name: &'a str,
+    /// What is read, for messages: `"path data"` or `"points attribute"`.
+    attribute: &'static str,
+    /// The largest number accepted.
+    bound: Bound,
 }
 
 impl<'a> Lexer<'a> {
+    fn new(text: &'a str, source_name: &'a str, attribute: &'static str, bound: Bound) -> Self {
+        Lexer {
+            text,
+            bytes: text.as_bytes(),
+            pos: 0,
+            source_name,
+            attribute,
+            bound,
+        }
+    }
+
     fn position(&self, byte: usize) -> usize {
-        self.text[..byte.min(self.text.len())].chars().count() + 1
+        char_position(self.text, byte)
     }
 
     fn syntax(&self, byte: usize, message: String) -> Error {
@@ -665,7 +1162,7 @@ impl<'a> Lexer<'a> {
                 start,
                 match found {
                     Some(c) => format!("expected a number, found {c:?}"),
-                    None => "expected a number, found the end of the path data".into(),
+                    None => format!("expected a number, found the end of the {}", self.attribute),
                 },
             ));
         }
@@ -686,8 +1183,17 @@ impl<'a> Lexer<'a> {
         let value: f64 = text
             .parse()
             .map_err(|_| self.syntax(start, format!("cannot read {text:?} as a number")))?;
-        if !value.is_finite() {
-            return Err(self.syntax(start, format!("{text:?} is not a finite number")));
+        // Digits only (no "inf" or "NaN" here): a non-finite value is an overflow.
+        if let Some(bound) = broken_bound(value, self.bound) {
+            return Err(Error::SvgNumberTooLarge {
+                source_name: self.source_name.to_string(),
+                attribute: self.attribute,
+                position: self.position(start),
+                text: cut(text, 60),
+                value,
+                max: bound.max,
+                reason: bound.reason,
+            });
         }
         self.pos = k;
         Ok(value)
@@ -719,6 +1225,14 @@ impl<'a> Lexer<'a> {
     }
 }
 
+/// `text` cut to at most `max` characters, `...` marking a cut.
+fn cut(text: &str, max: usize) -> String {
+    match text.char_indices().nth(max) {
+        Some((end, _)) => format!("{}...", &text[..end]),
+        None => text.to_string(),
+    }
+}
+
 fn add(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [a[0] + b[0], a[1] + b[1]]
 }
@@ -727,9 +1241,16 @@ fn reflect(point: [f64; 2], about: [f64; 2]) -> [f64; 2] {
     [2.0 * about[0] - point[0], 2.0 * about[1] - point[1]]
 }
 
-fn sample_cubic(out: &mut Vec<[f64; 2]>, p0: [f64; 2], c1: [f64; 2], c2: [f64; 2], p3: [f64; 2]) {
-    for k in 1..=SEGMENT_SAMPLES {
-        let t = k as f64 / SEGMENT_SAMPLES as f64;
+fn sample_cubic(
+    out: &mut Vec<[f64; 2]>,
+    p0: [f64; 2],
+    c1: [f64; 2],
+    c2: [f64; 2],
+    p3: [f64; 2],
+    samples: usize,
+) {
+    for k in 1..=samples {
+        let t = k as f64 / samples as f64;
         let u = 1.0 - t;
         let (a, b, c, d) = (u * u * u, 3.0 * u * u * t, 3.0 * u * t * t, t * t * t);
         out.push([
@@ -739,9 +1260,15 @@ fn sample_cubic(out: &mut Vec<[f64; 2]>, p0: [f64; 2], c1: [f64; 2], c2: [f64; 2
     }
 }
 
-fn sample_quadratic(out: &mut Vec<[f64; 2]>, p0: [f64; 2], c: [f64; 2], p2: [f64; 2]) {
-    for k in 1..=SEGMENT_SAMPLES {
-        let t = k as f64 / SEGMENT_SAMPLES as f64;
+fn sample_quadratic(
+    out: &mut Vec<[f64; 2]>,
+    p0: [f64; 2],
+    c: [f64; 2],
+    p2: [f64; 2],
+    samples: usize,
+) {
+    for k in 1..=samples {
+        let t = k as f64 / samples as f64;
         let u = 1.0 - t;
         let (a, b, d) = (u * u, 2.0 * u * t, t * t);
         out.push([
@@ -751,26 +1278,37 @@ fn sample_quadratic(out: &mut Vec<[f64; 2]>, p0: [f64; 2], c: [f64; 2], p2: [f64
     }
 }
 
-/// Elliptical arc from `p0` to `p1` (SVG implementation notes, endpoint to centre form).
-#[allow(clippy::too_many_arguments)]
-fn sample_arc(
-    out: &mut Vec<[f64; 2]>,
-    p0: [f64; 2],
+/// An elliptical arc's parameters as written (the end point made absolute).
+#[derive(Clone, Copy, Debug)]
+struct Arc {
     radii: [f64; 2],
     rotation_degrees: f64,
     large_arc: bool,
     sweep: bool,
-    p1: [f64; 2],
-) {
-    if p0 == p1 {
-        return;
+    end: [f64; 2],
+}
+
+/// An arc in the frame of its ellipse's axes (SVG implementation notes, F.6.5 and F.6.6).
+struct ArcFrame {
+    /// The radii, scaled up when too small for the ellipse to reach the end point.
+    rx: f64,
+    ry: f64,
+    sin_phi: f64,
+    cos_phi: f64,
+    /// Half the start minus the end, rotated into the axes' frame.
+    x1p: f64,
+    y1p: f64,
+}
+
+/// `arc` from `p0` in the frame of its axes; `None` when it draws no ellipse: it ends
+/// where it starts (nothing), or a radius is zero (a straight line).
+fn arc_frame(p0: [f64; 2], arc: &Arc) -> Option<ArcFrame> {
+    let p1 = arc.end;
+    let (mut rx, mut ry) = (arc.radii[0].abs(), arc.radii[1].abs());
+    if p0 == p1 || rx == 0.0 || ry == 0.0 {
+        return None;
     }
-    let (mut rx, mut ry) = (radii[0].abs(), radii[1].abs());
-    if rx == 0.0 || ry == 0.0 {
-        out.push(p1);
-        return;
-    }
-    let phi = rotation_degrees.to_radians();
+    let phi = arc.rotation_degrees.to_radians();
     let (sin_phi, cos_phi) = phi.sin_cos();
     let dx2 = (p0[0] - p1[0]) / 2.0;
     let dy2 = (p0[1] - p1[1]) / 2.0;
@@ -781,6 +1319,39 @@ fn sample_arc(
         rx *= lambda.sqrt();
         ry *= lambda.sqrt();
     }
+    Some(ArcFrame {
+        rx,
+        ry,
+        sin_phi,
+        cos_phi,
+        x1p,
+        y1p,
+    })
+}
+
+/// Elliptical arc from `p0` (SVG implementation notes, endpoint to centre form).
+fn sample_arc(out: &mut Vec<[f64; 2]>, p0: [f64; 2], arc: &Arc, samples: usize) {
+    let Arc {
+        large_arc,
+        sweep,
+        end: p1,
+        ..
+    } = *arc;
+    if p0 == p1 {
+        return;
+    }
+    let Some(ArcFrame {
+        rx,
+        ry,
+        sin_phi,
+        cos_phi,
+        x1p,
+        y1p,
+    }) = arc_frame(p0, arc)
+    else {
+        out.push(p1);
+        return;
+    };
     let num = rx * rx * ry * ry - rx * rx * y1p * y1p - ry * ry * x1p * x1p;
     let den = rx * rx * y1p * y1p + ry * ry * x1p * x1p;
     let mut coef = if den > 0.0 {
@@ -805,8 +1376,8 @@ fn sample_arc(
     } else if sweep && dtheta < 0.0 {
         dtheta += 2.0 * PI;
     }
-    for k in 1..=SEGMENT_SAMPLES {
-        let theta = theta1 + dtheta * k as f64 / SEGMENT_SAMPLES as f64;
+    for k in 1..=samples {
+        let theta = theta1 + dtheta * k as f64 / samples as f64;
         let (s, c) = theta.sin_cos();
         out.push([
             cx + rx * cos_phi * c - ry * sin_phi * s,
@@ -819,27 +1390,104 @@ fn sample_arc(
     }
 }
 
-fn path_data_to_points(d: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
-    let mut lexer = Lexer {
-        text: d,
-        bytes: d.as_bytes(),
-        pos: 0,
-        source_name,
-    };
+/// One command of path data, in absolute coordinates.
+#[derive(Clone, Copy, Debug)]
+enum Segment {
+    Move([f64; 2]),
+    Line([f64; 2]),
+    Quadratic([f64; 2], [f64; 2]),
+    Cubic([f64; 2], [f64; 2], [f64; 2]),
+    Arc(Arc),
+    /// Back to the subpath's start, given.
+    Close([f64; 2]),
+}
+
+impl Segment {
+    /// The end and control points: the first `n` of the array.
+    fn points(&self) -> ([[f64; 2]; 3], usize) {
+        match *self {
+            Segment::Move(p) | Segment::Line(p) | Segment::Close(p) => ([p; 3], 1),
+            Segment::Quadratic(c, p) => ([c, p, p], 2),
+            Segment::Cubic(c1, c2, p) => ([c1, c2, p], 3),
+            Segment::Arc(arc) => ([arc.end; 3], 1),
+        }
+    }
+
+    /// Where the segment ends.
+    fn end(&self) -> [f64; 2] {
+        match *self {
+            Segment::Move(p)
+            | Segment::Line(p)
+            | Segment::Close(p)
+            | Segment::Quadratic(_, p)
+            | Segment::Cubic(_, _, p) => p,
+            Segment::Arc(arc) => arc.end,
+        }
+    }
+}
+
+/// Largest arc rotation read, in degrees: beyond, f64 keeps too few digits of the angle
+/// modulo a turn (kurbo, in usvg, and this reader draw different ellipses from 1e15 on).
+const MAX_ROTATION_DEGREES: f64 = 1e9;
+
+/// Largest ratio of an arc's radius (scaled up to reach its end point where too small) to
+/// the distance between its ends: past about 1e15 its sweep is lost to rounding (kurbo, in
+/// usvg, draws nothing; far past, its centre is NaN).
+const MAX_RADIUS_PER_CHORD: f64 = 1e12;
+
+/// One command as [`walk_path_data`] hands it over.
+struct Step {
+    /// Byte offset of the command letter (or of its repeated coordinates).
+    byte: usize,
+    /// The command letter.
+    command: u8,
+    /// The current point before the command.
+    from: [f64; 2],
+    segment: Segment,
+}
+
+/// The error for a command whose points go beyond `bound`.
+fn point_too_large(d: &str, source_name: &str, step: &Step, value: f64, bound: Bound) -> Error {
+    Error::SvgPointTooLarge {
+        source_name: source_name.to_string(),
+        command: step.command as char,
+        position: char_position(d, step.byte),
+        value,
+        max: bound.max,
+        reason: bound.reason,
+    }
+}
+
+/// The first coordinate of `points` beyond `bound`, with the bound it breaks.
+fn first_beyond(points: &[[f64; 2]], bound: Bound) -> Option<(f64, Bound)> {
+    points
+        .iter()
+        .flatten()
+        .find_map(|&v| broken_bound(v, bound).map(|b| (v, b)))
+}
+
+/// Parses path data and hands each command to `visit`, in absolute coordinates. Checks
+/// every number written and every end and control point against `bound`, and the segment
+/// count against [`MAX_SEGMENTS`].
+fn walk_path_data(
+    d: &str,
+    source_name: &str,
+    bound: Bound,
+    visit: &mut dyn FnMut(&Step) -> Result<()>,
+) -> Result<()> {
+    let mut lexer = Lexer::new(d, source_name, "path data", bound);
     if lexer.at_end() {
         return Err(Error::Empty {
             source_name: source_name.to_string(),
         });
     }
-    let mut out: Vec<[f64; 2]> = Vec::new();
     let mut current = [0.0; 2];
     let mut subpath_start = [0.0; 2];
     let mut command: Option<u8> = None;
     // The previous segment's second control point, for S/s (cubic) and T/t (quadratic).
     let mut last_cubic: Option<[f64; 2]> = None;
     let mut last_quadratic: Option<[f64; 2]> = None;
-    let mut subpaths = 0usize;
-    let mut ends_closed = false;
+    let mut segments = 0usize;
     while !lexer.at_end() {
         let start = lexer.pos;
         let byte = lexer.bytes[start];
@@ -882,87 +1530,207 @@ fn path_data_to_points(d: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
         let base = if relative { current } else { [0.0; 2] };
         let mut cubic_control = None;
         let mut quadratic_control = None;
-        match cmd.to_ascii_uppercase() {
+        let segment = match cmd.to_ascii_uppercase() {
             b'M' => {
                 let p = add(base, lexer.pair()?);
-                if out.last() != Some(&p) {
-                    out.push(p);
-                }
-                current = p;
                 subpath_start = p;
-                subpaths += 1;
-                ends_closed = false;
+                Segment::Move(p)
             }
-            b'L' => {
-                let p = add(base, lexer.pair()?);
-                out.push(p);
-                current = p;
-            }
-            b'H' => {
-                let x = lexer.number()? + base[0];
-                current = [x, current[1]];
-                out.push(current);
-            }
-            b'V' => {
-                let y = lexer.number()? + base[1];
-                current = [current[0], y];
-                out.push(current);
-            }
+            b'L' => Segment::Line(add(base, lexer.pair()?)),
+            b'H' => Segment::Line([lexer.number()? + base[0], current[1]]),
+            b'V' => Segment::Line([current[0], lexer.number()? + base[1]]),
             b'C' => {
                 let c1 = add(base, lexer.pair()?);
                 let c2 = add(base, lexer.pair()?);
                 let p = add(base, lexer.pair()?);
-                sample_cubic(&mut out, current, c1, c2, p);
                 cubic_control = Some(c2);
-                current = p;
+                Segment::Cubic(c1, c2, p)
             }
             b'S' => {
                 let c1 = last_cubic.map_or(current, |c| reflect(c, current));
                 let c2 = add(base, lexer.pair()?);
                 let p = add(base, lexer.pair()?);
-                sample_cubic(&mut out, current, c1, c2, p);
                 cubic_control = Some(c2);
-                current = p;
+                Segment::Cubic(c1, c2, p)
             }
             b'Q' => {
                 let c = add(base, lexer.pair()?);
                 let p = add(base, lexer.pair()?);
-                sample_quadratic(&mut out, current, c, p);
                 quadratic_control = Some(c);
-                current = p;
+                Segment::Quadratic(c, p)
             }
             b'T' => {
                 let c = last_quadratic.map_or(current, |q| reflect(q, current));
                 let p = add(base, lexer.pair()?);
-                sample_quadratic(&mut out, current, c, p);
                 quadratic_control = Some(c);
-                current = p;
+                Segment::Quadratic(c, p)
             }
             b'A' => {
                 let radii = [lexer.number()?, lexer.number()?];
-                let rotation = lexer.number()?;
+                lexer.skip();
+                let rotation_at = lexer.pos;
+                let rotation_degrees = lexer.number()?;
+                if rotation_degrees.abs() > MAX_ROTATION_DEGREES {
+                    return Err(lexer.syntax(
+                        rotation_at,
+                        format!(
+                            "the arc rotation {rotation_degrees:e} (degrees) is beyond +-1e9, too large for f64 to keep the angle (usvg and this reader would draw different ellipses); write it within -360..360"
+                        ),
+                    ));
+                }
                 let large_arc = lexer.flag()?;
                 let sweep = lexer.flag()?;
-                let p = add(base, lexer.pair()?);
-                sample_arc(&mut out, current, radii, rotation, large_arc, sweep, p);
-                current = p;
-            }
-            _ => {
-                // Z / z
-                if out.last() != Some(&subpath_start) {
-                    out.push(subpath_start);
+                let end = add(base, lexer.pair()?);
+                let arc = Arc {
+                    radii,
+                    rotation_degrees,
+                    large_arc,
+                    sweep,
+                    end,
+                };
+                if let Some(frame) = arc_frame(current, &arc) {
+                    let radius = frame.rx.max(frame.ry);
+                    let chord = (end[0] - current[0]).hypot(end[1] - current[1]);
+                    if radius.is_nan() || radius > MAX_RADIUS_PER_CHORD * chord {
+                        return Err(lexer.syntax(
+                            start,
+                            format!(
+                                "the arc's radius {radius:e} is over 1e12 times the distance between its ends ({chord:e}): f64 cannot tell its ends apart on so large an ellipse (usvg draws nothing for it); write a line, or a smaller radius"
+                            ),
+                        ));
+                    }
                 }
-                current = subpath_start;
-                ends_closed = true;
+                Segment::Arc(arc)
             }
+            _ => Segment::Close(subpath_start),
+        };
+        let step = Step {
+            byte: start,
+            command: cmd,
+            from: current,
+            segment,
+        };
+        let (points, count) = segment.points();
+        if let Some((value, bound)) = first_beyond(&points[..count], bound) {
+            return Err(point_too_large(d, source_name, &step, value, bound));
         }
-        if !cmd.eq_ignore_ascii_case(&b'Z') {
-            ends_closed = false;
+        segments += 1;
+        if segments > MAX_SEGMENTS {
+            return Err(Error::TooManySegments {
+                source_name: source_name.to_string(),
+                segments,
+                max: MAX_SEGMENTS,
+            });
         }
+        visit(&step)?;
+        current = segment.end();
         last_cubic = cubic_control;
         last_quadratic = quadratic_control;
         command = Some(cmd);
     }
+    Ok(())
+}
+
+/// Checks path data in a document: the grammar, every number and point within
+/// [`DOCUMENT_BOUND`] (an arc's samples included: usvg turns arcs into cubics in f32), and
+/// no arc usvg would turn into more than [`MAX_ARC_CUBICS`] cubics. Returns what drawing
+/// it costs usvg.
+fn check_path_data(d: &str, source_name: &str) -> Result<Load> {
+    let mut scratch = Vec::new();
+    let mut load = Load::default();
+    let result = walk_path_data(d, source_name, DOCUMENT_BOUND, &mut |step| {
+        load.segments += 1.0;
+        let Segment::Arc(arc) = &step.segment else {
+            return Ok(());
+        };
+        scratch.clear();
+        sample_arc(&mut scratch, step.from, arc, SEGMENT_SAMPLES);
+        if let Some((value, bound)) = first_beyond(&scratch, DOCUMENT_BOUND) {
+            return Err(point_too_large(d, source_name, step, value, bound));
+        }
+        let smaller = arc.radii[0].abs().min(arc.radii[1].abs());
+        if step.from != arc.end && smaller > 0.0 && smaller <= KURBO_LINE_RADIUS {
+            return Err(Error::SvgAttribute {
+                source_name: source_name.to_string(),
+                attribute: "d".into(),
+                value: cut(d, 60),
+                message: format!(
+                    "the arc at character {} has radius {smaller:e}: {}",
+                    char_position(d, step.byte),
+                    TINY_ARC
+                ),
+            });
+        }
+        if let Some(frame) = arc_frame(step.from, arc) {
+            let radius = frame.rx.max(frame.ry);
+            let cubics = turn_cubics(radius);
+            if cubics.is_nan() || cubics > MAX_ARC_CUBICS {
+                return Err(Error::SvgAttribute {
+                    source_name: source_name.to_string(),
+                    attribute: "d".into(),
+                    value: cut(d, 60),
+                    message: format!(
+                        "the arc at character {} has radius {radius:e} (scaled up to reach its end point where too small): {}",
+                        char_position(d, step.byte),
+                        too_many_cubics(cubics)
+                    ),
+                });
+            }
+            load.segments += cubics - 1.0;
+            load.work += cubics * cubics;
+        }
+        Ok(())
+    });
+    match result {
+        Ok(()) => Ok(load),
+        // Empty path data draws nothing, and is not an error.
+        Err(Error::Empty { .. }) => Ok(Load::default()),
+        Err(error) => Err(error),
+    }
+}
+
+fn path_data_to_points(d: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
+    // A first pass counts the curved segments (and finds any error) so that a path of very
+    // many of them is sampled within MAX_DENSE_POINTS.
+    let mut curved = 0usize;
+    walk_path_data(d, source_name, COORDINATE_BOUND, &mut |step| {
+        curved += usize::from(matches!(
+            step.segment,
+            Segment::Quadratic(..) | Segment::Cubic(..) | Segment::Arc(_)
+        ));
+        Ok(())
+    })?;
+    let samples = samples_per_segment(curved);
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    let mut subpaths = 0usize;
+    let mut ends_closed = false;
+    walk_path_data(d, source_name, COORDINATE_BOUND, &mut |step| {
+        let before = out.len();
+        match &step.segment {
+            Segment::Move(p) => {
+                if out.last() != Some(p) {
+                    out.push(*p);
+                }
+                subpaths += 1;
+            }
+            Segment::Line(p) => out.push(*p),
+            Segment::Quadratic(c, p) => sample_quadratic(&mut out, step.from, *c, *p, samples),
+            Segment::Cubic(c1, c2, p) => sample_cubic(&mut out, step.from, *c1, *c2, *p, samples),
+            Segment::Arc(arc) => sample_arc(&mut out, step.from, arc, samples),
+            Segment::Close(start) => {
+                if out.last() != Some(start) {
+                    out.push(*start);
+                }
+            }
+        }
+        ends_closed = matches!(step.segment, Segment::Close(_));
+        // End and control points are checked; samples can still go beyond: an arc bulging
+        // past the bound, or rounding on it.
+        if let Some((value, bound)) = first_beyond(&out[before..], COORDINATE_BOUND) {
+            return Err(point_too_large(d, source_name, step, value, bound));
+        }
+        Ok(())
+    })?;
     finish(out, subpaths == 1 && ends_closed, source_name)
 }
 

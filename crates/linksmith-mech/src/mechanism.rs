@@ -81,11 +81,32 @@ impl Mechanism {
         })
     }
 
-    /// Reads and validates a mechanism JSON file.
+    /// Reads and validates a mechanism JSON file (at most 64 MiB: a device or a pipe, such
+    /// as a link to `/dev/zero`, is not read without end).
     pub fn from_path(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        use std::io::Read;
+        const MAX_FILE_BYTES: u64 = 64 << 20;
+        let io_error = |source| Error::Io {
             path: path.to_path_buf(),
             source,
+        };
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(io_error)?
+            .take(MAX_FILE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io_error)?;
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(io_error(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "over 64 MiB, too large for a mechanism file",
+            )));
+        }
+        let text = String::from_utf8(bytes).map_err(|e| {
+            io_error(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("not UTF-8 text ({e})"),
+            ))
         })?;
         Self::from_json_str(&text, &path.display().to_string())
     }
