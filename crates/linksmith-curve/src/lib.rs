@@ -4,7 +4,8 @@
 //! This crate knows nothing about mechanisms; it works on plain point sequences
 //! (`[f64; 2]`, f64 throughout).
 //!
-//! * [`io`]: [`read_curve`] and the format parsers, with errors naming file, line and column.
+//! * [`io`]: [`read_curve`] and the format parsers, with errors naming file, line and column;
+//!   [`points`]: the checks every reader applies (sizes, ranges, distinct points).
 //! * [`svg`]: SVG documents (through usvg: transforms and basic shapes resolved, physical
 //!   units reported) and SVG path data.
 //! * [`preprocess`]: [`resample`] (the equidistant convention shared with the independent
@@ -33,6 +34,7 @@ pub mod correlation;
 pub mod error;
 pub mod io;
 pub mod metrics;
+pub mod points;
 pub mod preprocess;
 pub mod registration;
 pub mod svg;

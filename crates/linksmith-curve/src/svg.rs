@@ -34,7 +34,7 @@
 //! commands (extra coordinate sets repeat the command; after `M`/`m` they are `L`/`l`),
 //! numbers in every SVG form (`-1-2`, `.5.5`, `1e-3`) and compact arc flags
 //! (`a1 1 0 0110 10`). Errors give the character position: a number written beyond
-//! +-1e100 ([`crate::io::MAX_COORDINATE`]) is named as written, and a command whose points
+//! +-1e100 ([`crate::points::MAX_COORDINATE`]) is named as written, and a command whose points
 //! go beyond it (relative coordinates adding up, an arc bulging out) is named by its letter.
 //! Arcs f64 cannot draw are errors too: a rotation beyond +-1e9 degrees, a radius over 1e12
 //! times the distance between the arc's ends.
@@ -904,9 +904,9 @@ struct Bound {
     reason: &'static str,
 }
 
-/// Bare path data, and every curve read: [`crate::io::MAX_COORDINATE`].
+/// Bare path data, and every curve read: [`crate::points::MAX_COORDINATE`].
 const COORDINATE_BOUND: Bound = Bound {
-    max: crate::io::MAX_COORDINATE,
+    max: crate::points::MAX_COORDINATE,
     reason: "coordinates must lie within +-1e100, or distances overflow; scale the drawing down",
 };
 
@@ -936,7 +936,7 @@ fn broken_bound(value: f64, bound: Bound) -> Option<Bound> {
 pub const MAX_DENSE_POINTS: usize = 1 << 22;
 
 /// Most segments read (all the chosen shapes together): 2^24, more than a
-/// [`crate::io::MAX_FILE_BYTES`] file of path data can hold, but not more than `<use>`
+/// [`crate::points::MAX_FILE_BYTES`] file of path data can hold, but not more than `<use>`
 /// copies of one path can make.
 pub const MAX_SEGMENTS: usize = 1 << 24;
 
@@ -1025,7 +1025,7 @@ fn sample_paths(
 /// The drawn outline of a document's shapes within [`COORDINATE_BOUND`]: path data and
 /// points are checked as written, so a coordinate out of it comes from the transforms or
 /// the page mapping (`viewBox`, units). Said so, rather than as the "line" and "column" of
-/// a point of the polyline that [`crate::io::validate`] would name.
+/// a point of the polyline that [`crate::points::validate`] would name.
 fn check_outline(points: &[[f64; 2]], source_name: &str) -> Result<()> {
     let Some((index, value)) = points.iter().enumerate().find_map(|(i, p)| {
         p.iter()
@@ -1063,7 +1063,7 @@ fn nearly_equal(a: [f64; 2], b: [f64; 2]) -> bool {
 /// polyline ends on its first point, which the closed resampling adds back itself.
 fn finish(dense: Vec<[f64; 2]>, closed: bool, source_name: &str) -> Result<Vec<[f64; 2]>> {
     let flipped: Vec<[f64; 2]> = dense.iter().map(|p| [p[0], -p[1]]).collect();
-    crate::io::validate(&flipped, source_name)?;
+    crate::points::validate(&flipped, source_name)?;
     Ok(if closed {
         resample(&flipped[..flipped.len() - 1], SVG_SAMPLES, true)
     } else {
