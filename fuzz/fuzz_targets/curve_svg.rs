@@ -1,0 +1,18 @@
+//! `linksmith_curve::parse_svg` (usvg + our path flattening) and `parse_svg_path_data` on
+//! arbitrary text: an error is fine, a panic is a bug.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(text) = std::str::from_utf8(data) {
+        if let Ok(points) = linksmith_curve::parse_svg(text, "fuzz") {
+            assert!(points.iter().flatten().all(|v| v.is_finite()), "non-finite point accepted");
+        }
+        // The same text as a bare path `d` attribute.
+        if text.len() < 4096 {
+            if let Ok(points) = linksmith_curve::parse_svg_path_data(text) {
+                let _ = points.len();
+            }
+        }
+    }
+});
