@@ -244,11 +244,11 @@ pub fn check_cuttable(
             (a[0] - b[0]).hypot(a[1] - b[1])
         })
         .fold(0.0, f64::max);
-    if !(longest * k <= MAX_PART_MM) {
+    let longest_mm = longest * k;
+    if longest_mm.is_nan() || longest_mm > MAX_PART_MM {
         return Err(Error::CannotCut {
             problems: vec![format!(
-                "any part at {k:.4e} mm per unit: the longest link would be {:.3e} mm, beyond the {MAX_PART_MM} mm a cutting sheet can hold (use a scale of at most {:.4e} mm per unit)",
-                longest * k,
+                "any part at {k:.4e} mm per unit: the longest link would be {longest_mm:.3e} mm, beyond the {MAX_PART_MM} mm a cutting sheet can hold (use a scale of at most {:.4e} mm per unit)",
                 MAX_PART_MM / longest.max(f64::MIN_POSITIVE)
             )],
         });
@@ -1255,7 +1255,10 @@ mod tests {
             };
             let found = problems(check_cuttable(&m, &layering, &options));
             assert!(found[0].contains("longest link"), "{found:?}");
-            assert!(found[0].contains("at most 2.0307e2 mm per unit"), "{found:?}");
+            assert!(
+                found[0].contains("at most 2.0307e2 mm per unit"),
+                "{found:?}"
+            );
         }
         let fits = FabricationOptions {
             mm_per_unit: Some(203.0),
