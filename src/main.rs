@@ -69,6 +69,12 @@ enum Command {
   linksmith animate examples/jansen.json --out jansen.gif
   linksmith animate linksmith-out/heart/solution-1.json --target examples/heart.csv --out heart.svg")]
     Animate(cmd::animate::Args),
+    /// Serve the web app: draw a curve, watch it synthesise, download the linkage.
+    #[command(after_help = "Examples:
+  linksmith serve
+      http://127.0.0.1:8080/ with the default atlas, one job at a time, eight waiting
+  linksmith serve --addr 0.0.0.0:8080 --workers 2 --queue 16 --job-time-limit 600")]
+    Serve(cmd::serve::Args),
     /// Train the learned retrieval model (contrastive, GHop) on an atlas.
     Train(cmd::train::Args),
     /// Precompute the learned model's embedding index of an atlas.
@@ -104,6 +110,7 @@ fn main() {
         Command::Layers(args) => cmd::layers::run(args),
         Command::Build(args) => cmd::build::run(args),
         Command::Animate(args) => cmd::animate::run(args),
+        Command::Serve(args) => cmd::serve::run(args),
         Command::Train(args) => cmd::train::run(args),
         Command::Index(args) => cmd::index::run(args),
         Command::Bench(args) => cmd::bench::run(args),

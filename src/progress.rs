@@ -42,6 +42,13 @@ impl Bars {
                     bar.set_message(format!("{name} {}", linksmith_viz::significant(value)));
                 }
             }
+            Progress::Verified { checked, verified } => {
+                if let Some(bar) = current.as_ref() {
+                    bar.set_message(format!("{verified} of {checked} verified"));
+                }
+            }
+            // Pictures for a live view; a terminal bar has no room for them.
+            Progress::Candidates { .. } => {}
             Progress::Note(message) => match current.as_ref() {
                 Some(bar) => bar.suspend(|| eprintln!("note: {message}")),
                 None => eprintln!("note: {message}"),

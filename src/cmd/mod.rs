@@ -11,6 +11,7 @@ pub mod eval;
 pub mod index;
 pub mod knobs;
 pub mod layers;
+pub mod serve;
 pub mod simulate;
 pub mod synth;
 pub mod train;

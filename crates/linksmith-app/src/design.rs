@@ -13,8 +13,8 @@ use linksmith_synth::{
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::Progress;
 use crate::retrievers::Retrievers;
+use crate::{CandidatePreview, Progress};
 
 /// Version of the JSON form ([`Design::to_json`]); raised when a field changes meaning or
 /// goes away (new fields do not raise it).
@@ -109,11 +109,21 @@ pub fn design(
                 total,
             },
             Event::Advance(n) => Progress::Advance(n),
+            Event::Candidates(views) => candidates_progress(target, &views),
+            Event::Objective { best, .. } => Progress::Value {
+                name: "best objective".into(),
+                value: best,
+            },
+            Event::Verified { checked, verified } => Progress::Verified { checked, verified },
         })
     };
     let mut result = synthesize(target, atlas, retriever, &run_options, &on_event, cancel)?;
     let (mut layers, mut layering_checked, mut layering_seconds) = (None, None, None);
     if options.wants_layering() {
+        progress(Progress::Stage {
+            name: "layering".into(),
+            total: 1,
+        });
         let started = Instant::now();
         let layer_options = LayerOptions {
             max_layers: options.max_layers,
@@ -136,6 +146,7 @@ pub fn design(
         let (solutions, infos): (Vec<Solution>, Vec<LayerInfo>) = kept.into_iter().unzip();
         result.solutions = solutions;
         let seconds = started.elapsed().as_secs_f64();
+        progress(Progress::Advance(1));
         progress(Progress::Note(format!(
             "layering: checked {checked} solutions, kept {} buildable ones ({seconds:.2} s)",
             result.solutions.len()
@@ -156,6 +167,24 @@ pub fn design(
         atlas_size: atlas.len(),
         retriever: retriever.name().to_string(),
     })
+}
+
+/// The retrieved candidates as [`Progress::Candidates`]: in the target's units, as the
+/// report draws them (each candidate's curve moved onto the target).
+fn candidates_progress(target: &Target, views: &[linksmith_synth::CandidateView]) -> Progress {
+    let to_user = &target.to_user;
+    Progress::Candidates {
+        target: to_user.apply_all(&target.points),
+        candidates: views
+            .iter()
+            .map(|view| CandidatePreview {
+                atlas_index: view.atlas_index,
+                mirrored: view.mirrored,
+                residual: view.residual,
+                traced: to_user.apply_all(&view.traced),
+            })
+            .collect(),
+    }
 }
 
 /// The best `wanted` solutions (best first) that have a layering, with it, and how many

@@ -39,5 +39,5 @@ pub use design::{
     Design, DesignOptions, JSON_SCHEMA, LayerInfo, SolutionJson, design, first_buildable,
 };
 pub use fs::write_atomic;
-pub use progress::Progress;
+pub use progress::{CandidatePreview, Progress};
 pub use target::{TargetFile, TargetSpec, read_target};

@@ -99,7 +99,60 @@ fn a_design_job_reports_progress_and_prints_versioned_json() {
         .collect();
     // Stage 2 restarts its bar for each of its rounds.
     stages.dedup();
-    assert_eq!(stages, ["retrieval", "stage 1", "stage 2"]);
+    assert_eq!(stages, ["retrieval", "stage 1", "stage 2", "check"]);
+    // The live view's events: the candidates refinement starts from (in the target's
+    // units, so near the target's points), the best objective falling within each stage,
+    // and the final check's count.
+    let events = events.lock().unwrap();
+    let (target_curve, candidates) = events
+        .iter()
+        .find_map(|e| match e {
+            Progress::Candidates { target, candidates } => Some((target, candidates)),
+            _ => None,
+        })
+        .expect("a candidates event");
+    assert!(!candidates.is_empty() && candidates.len() <= 12);
+    assert_eq!(
+        candidates[0].atlas_index,
+        found.result.candidates[0].atlas_index
+    );
+    // Moved onto the target: the best candidate's centroid lies inside the target's box.
+    let n = candidates[0].traced.len() as f64;
+    let centroid = candidates[0]
+        .traced
+        .iter()
+        .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+    for axis in 0..2 {
+        let (lo, hi) = target_curve
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                (lo.min(p[axis]), hi.max(p[axis]))
+            });
+        assert!(lo < centroid[axis] && centroid[axis] < hi, "{centroid:?}");
+    }
+    let mut objective = Vec::new();
+    let mut stage = String::new();
+    for event in events.iter() {
+        match event {
+            Progress::Stage { name, .. } => {
+                stage = name.clone();
+                objective.push(Vec::new());
+            }
+            Progress::Value { name, value } if name == "best objective" => {
+                objective.last_mut().unwrap().push((stage.clone(), *value))
+            }
+            _ => {}
+        }
+    }
+    assert!(objective.iter().flatten().any(|(s, _)| s == "stage 2"));
+    for run in &objective {
+        assert!(run.windows(2).all(|w| w[1].1 < w[0].1), "{run:?}");
+    }
+    assert!(events.iter().any(|e| matches!(
+        e,
+        Progress::Verified { checked, verified } if *checked >= *verified && *verified == found.result.counts.verified
+    )));
+    drop(events);
 
     let json = serde_json::to_value(found.to_json()).unwrap();
     assert_eq!(json["schema"], JSON_SCHEMA);

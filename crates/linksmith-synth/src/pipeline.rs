@@ -451,6 +451,25 @@ pub enum Event {
     },
     /// Work items finished.
     Advance(usize),
+    /// The best re-ranked candidates (the same at most 12 as
+    /// [`SynthesisResult::candidates`]), once retrieval and re-ranking are over: a live view
+    /// can show what refinement starts from.
+    Candidates(Vec<CandidateView>),
+    /// The best objective value (working frame) among the candidates the current
+    /// refinement stage (or stage-2 round) has finished so far; sent each time it improves.
+    Objective {
+        /// Stage name.
+        stage: &'static str,
+        /// Best objective so far in this stage.
+        best: f64,
+    },
+    /// The final check is over: `verified` of the `checked` refined candidates passed it.
+    Verified {
+        /// Candidates checked.
+        checked: usize,
+        /// Candidates that passed.
+        verified: usize,
+    },
 }
 
 struct Seed {
@@ -609,6 +628,7 @@ pub fn synthesize(
             }
         })
         .collect();
+    progress(Event::Candidates(candidates.clone()));
 
     // Seeds: each atlas mechanism moved into the working frame.
     let seeds: Vec<Seed> = ranked
@@ -759,9 +779,17 @@ pub fn synthesize(
         .saturating_sub(evaluations_before_stage2);
 
     // Final check at 2000 angles in the user's units, certified between them.
+    progress(Event::Stage {
+        name: "check",
+        total: seeds.len(),
+    });
     let finished: Vec<std::result::Result<(f64, Solution), Rejections>> = seeds
         .par_iter()
-        .map(|seed| finish(seed, target, options, &limits))
+        .map(|seed| {
+            let outcome = finish(seed, target, options, &limits);
+            progress(Event::Advance(1));
+            outcome
+        })
         .collect();
     let mut rejected = Rejections::default();
     let mut solutions: Vec<(f64, Solution)> = Vec::new();
@@ -772,6 +800,10 @@ pub fn synthesize(
         }
     }
     let verified = solutions.len();
+    progress(Event::Verified {
+        checked: seeds.len(),
+        verified,
+    });
     solutions.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.atlas_index.cmp(&b.1.atlas_index))
@@ -1053,6 +1085,9 @@ fn refine_all(
         od_weight: options.od_weight,
         chamfer_smoothing: options.chamfer_smoothing,
     };
+    // Only observed (never read back), so the results do not depend on the order in which
+    // candidates finish; the lock keeps the reported values falling.
+    let best = std::sync::Mutex::new(f64::INFINITY);
     seeds
         .into_par_iter()
         .map_init(
@@ -1086,6 +1121,17 @@ fn refine_all(
                         if seed.state.history.is_empty() {
                             seed.state.history = history;
                         }
+                    }
+                }
+                let value = seed.state.value;
+                if value.is_finite() {
+                    let mut best = best.lock().unwrap_or_else(|e| e.into_inner());
+                    if value < *best {
+                        *best = value;
+                        progress(Event::Objective {
+                            stage: name,
+                            best: value,
+                        });
                     }
                 }
                 progress(Event::Advance(1));
