@@ -8,6 +8,12 @@ use std::io::Write;
 pub fn report_error(error: &anyhow::Error) {
     let mut shown = error.to_string();
     eprintln!("error: {shown}");
+    // The library names its option; the user typed a flag.
+    if let Some(linksmith_synth::Error::Options { option, .. }) =
+        error.chain().find_map(|cause| cause.downcast_ref())
+    {
+        eprintln!("  (the flag --{})", option.replace('_', "-"));
+    }
     for cause in error.chain().skip(1) {
         let text = cause.to_string();
         if !shown.contains(&text) {

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 use linksmith_mech::Mechanism;
 use serde_json::Value;
 
@@ -130,15 +129,8 @@ fn crank_range(mechanism: &Value) -> [f64; 2] {
 /// Asserts the mechanism assembles at 2000 crank angles over its range.
 fn assert_runs_without_locking(mechanism: &Mechanism, what: &str) {
     let [a, b] = mechanism.crank_angle_range();
-    let angles = CrankAngles::linspace(a, b, 2000);
-    let mut paths = Trajectories::default();
-    let assembly = simulate(
-        &Linkage::new(mechanism),
-        mechanism.positions(),
-        &angles,
-        &mut paths,
-    );
-    assert!(assembly.is_full(), "{what} locks over [{a}, {b}]");
+    let motion = linksmith_app::motion::simulate_motion(mechanism, [a, b], 2000);
+    assert!(motion.lock().is_none(), "{what} locks over [{a}, {b}]");
 }
 
 #[test]

@@ -38,7 +38,11 @@ impl DesignOptions {
     pub fn validate(&self) -> anyhow::Result<()> {
         self.synthesis.validate()?;
         if self.max_layers == Some(0) {
-            anyhow::bail!("max_layers must be at least 1");
+            return Err(linksmith_synth::Error::Options {
+                option: "max_layers",
+                message: "max_layers must be at least 1".into(),
+            }
+            .into());
         }
         Ok(())
     }

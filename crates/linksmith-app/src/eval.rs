@@ -203,7 +203,7 @@ pub fn score_of(solution: &Solution, normalised: bool) -> (f64, f64) {
 }
 
 /// Summary of one sweep (one joint limit) over the suite.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct SweepSummary {
     pub max_joints: Option<usize>,
     pub curves: usize,
@@ -240,15 +240,10 @@ pub struct CurveLine<'a> {
 #[derive(Debug, serde::Serialize)]
 pub struct SummaryLine<'a> {
     pub suite: &'a str,
+    /// Always true: tells summary lines from curve lines.
     pub summary: bool,
-    pub max_joints: Option<usize>,
-    pub curves: usize,
-    pub mean_cd: f64,
-    pub sd_cd: f64,
-    pub mean_od: f64,
-    pub sd_od: f64,
-    pub median_seconds: f64,
-    pub failed: usize,
+    #[serde(flatten)]
+    pub sweep: &'a SweepSummary,
 }
 
 impl CurveOutcome {
@@ -305,18 +300,11 @@ impl CurveOutcome {
 
 impl SweepSummary {
     /// The summary's JSON line.
-    pub fn json_line<'a>(&self, suite: &'a Suite) -> SummaryLine<'a> {
+    pub fn json_line<'a>(&'a self, suite: &'a Suite) -> SummaryLine<'a> {
         SummaryLine {
             suite: &suite.name,
             summary: true,
-            max_joints: self.max_joints,
-            curves: self.curves,
-            mean_cd: self.mean_cd,
-            sd_cd: self.sd_cd,
-            mean_od: self.mean_od,
-            sd_od: self.sd_od,
-            median_seconds: self.median_seconds,
-            failed: self.failed,
+            sweep: self,
         }
     }
 

@@ -8,11 +8,10 @@ use linksmith_synth::{Solution, SynthesisResult, Target};
 
 use crate::write_atomic;
 
-/// Writes `solution-N.json` / `.svg` for every solution and `front-J-joints.json` / `.svg`
-/// for every front entry into `dir` (created if needed), each atomically.
-pub fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let named = result
+/// Every returned mechanism with the file stem its outputs use, in order: `solution-N` for
+/// the solutions (best first), then `front-J-joints` for the front entries.
+pub fn named_solutions(result: &SynthesisResult) -> Vec<(String, &Solution)> {
+    result
         .solutions
         .iter()
         .enumerate()
@@ -22,8 +21,15 @@ pub fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> a
                 .front
                 .iter()
                 .map(|s| (format!("front-{}-joints", s.joints()), s)),
-        );
-    for (stem, solution) in named {
+        )
+        .collect()
+}
+
+/// Writes `solution-N.json` / `.svg` for every solution and `front-J-joints.json` / `.svg`
+/// for every front entry into `dir` (created if needed), each atomically.
+pub fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for (stem, solution) in named_solutions(result) {
         write_atomic(
             &dir.join(format!("{stem}.json")),
             solution.mechanism.to_json_pretty().as_bytes(),
@@ -32,6 +38,26 @@ pub fn write_outputs(dir: &Path, target: &Target, result: &SynthesisResult) -> a
         write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
     }
     Ok(())
+}
+
+/// The target as drawn over a solution: its raw points, a closed target's loop closed.
+pub fn target_overlay(target: &Target) -> Vec<[f64; 2]> {
+    let mut overlay = target.raw.clone();
+    if target.closed && !overlay.is_empty() {
+        overlay.push(overlay[0]);
+    }
+    overlay
+}
+
+/// The title of a solution's pictures: target, joints, CD and OD.
+pub fn solution_title(solution: &Solution, target: &Target) -> String {
+    format!(
+        "{}: {} joints, CD {}, OD {}",
+        target.name,
+        solution.joints(),
+        linksmith_viz::significant(solution.cd),
+        linksmith_viz::significant(solution.od),
+    )
 }
 
 /// Mechanism at the start of its range, its traced path and the target overlaid.
@@ -46,20 +72,10 @@ pub fn solution_svg(solution: &Solution, target: &Target) -> String {
         &angles,
         &mut paths,
     );
-    let mut overlay = target.raw.clone();
-    if target.closed && !overlay.is_empty() {
-        overlay.push(overlay[0]);
-    }
     let options = linksmith_viz::DrawOptions {
         all_paths: false,
-        overlay: Some(overlay),
-        title: Some(format!(
-            "{}: {} joints, CD {}, OD {}",
-            target.name,
-            solution.joints(),
-            linksmith_viz::significant(solution.cd),
-            linksmith_viz::significant(solution.od),
-        )),
+        overlay: Some(target_overlay(target)),
+        title: Some(solution_title(solution, target)),
         ..Default::default()
     };
     linksmith_viz::mechanism_svg(mechanism, &paths, &options)

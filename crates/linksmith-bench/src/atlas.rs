@@ -30,14 +30,10 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
     let summary = result?;
     let joints = format!("{}..{}", options.joints.start(), options.joints.end());
     let parameters = |extra: serde_json::Value| {
-        let mut map = json!({"threads": threads, "joints": joints, "count": count})
-            .as_object()
-            .cloned()
-            .unwrap();
-        if let serde_json::Value::Object(extra) = extra {
-            map.extend(extra);
-        }
-        map
+        crate::merged(
+            json!({"threads": threads, "joints": joints, "count": count}),
+            extra,
+        )
     };
     let total = summary.statistics.generator_total();
     reporter.emit(Record {

@@ -119,6 +119,21 @@ pub struct Record {
     pub parameters: serde_json::Map<String, serde_json::Value>,
 }
 
+/// A record's parameters: the JSON objects `base` and `extra` merged (`extra` wins).
+pub(crate) fn merged(
+    base: serde_json::Value,
+    extra: serde_json::Value,
+) -> serde_json::Map<String, serde_json::Value> {
+    let mut map = match base {
+        serde_json::Value::Object(map) => map,
+        _ => serde_json::Map::new(),
+    };
+    if let serde_json::Value::Object(extra) = extra {
+        map.extend(extra);
+    }
+    map
+}
+
 /// Hands each record to the caller as soon as it is measured (a long benchmark shows its
 /// figures as it goes); an error from the caller (a closed pipe) stops the run.
 pub(crate) struct Reporter<'a> {
@@ -164,6 +179,18 @@ mod tests {
                 .parse::<BenchName>()
                 .unwrap_err()
                 .contains("simulate")
+        );
+    }
+
+    #[test]
+    fn extra_parameters_join_and_override_the_base() {
+        let map = merged(
+            serde_json::json!({"threads": 2, "joints": "8..20"}),
+            serde_json::json!({"threads": 1, "cpu_seconds": 3.5}),
+        );
+        assert_eq!(
+            serde_json::Value::Object(map),
+            serde_json::json!({"threads": 1, "joints": "8..20", "cpu_seconds": 3.5})
         );
     }
 

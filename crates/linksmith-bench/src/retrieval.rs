@@ -202,7 +202,7 @@ pub(crate) fn run(
 }
 
 fn params(value: serde_json::Value) -> serde_json::Map<String, serde_json::Value> {
-    value.as_object().cloned().unwrap_or_default()
+    crate::merged(value, serde_json::Value::Null)
 }
 
 /// Random unit rows, stored as f16.

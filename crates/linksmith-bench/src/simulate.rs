@@ -98,17 +98,13 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
                     });
                     let solves_per_s = (solves_per_pass * steps) as f64 / seconds_per_pass;
                     let parameters = |extra: serde_json::Value| {
-                        let mut map = json!({
-                            "mode": mode, "joints": joints, "steps": steps, "threads": threads,
-                            "batch": BATCH,
-                        })
-                        .as_object()
-                        .cloned()
-                        .unwrap();
-                        if let serde_json::Value::Object(extra) = extra {
-                            map.extend(extra);
-                        }
-                        map
+                        crate::merged(
+                            json!({
+                                "mode": mode, "joints": joints, "steps": steps, "threads": threads,
+                                "batch": BATCH,
+                            }),
+                            extra,
+                        )
                     };
                     reporter.emit(Record {
                         bench: "simulate",

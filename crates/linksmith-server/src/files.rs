@@ -14,6 +14,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use linksmith_app::Design;
 use linksmith_app::animation::{AnimateOptions, AnimationKind, animate};
+use linksmith_app::outputs::{named_solutions, solution_title, target_overlay};
 use linksmith_make::LayerOptions;
 use linksmith_make::fabrication::{BuildFile, FabricationOptions};
 use linksmith_synth::{Solution, Target};
@@ -39,8 +40,8 @@ type Made = Result<File, String>;
 
 /// The files of one job.
 pub(crate) struct Files {
-    solutions: usize,
-    front_joints: Vec<usize>,
+    /// File stems of the solutions, then the front entries (`linksmith_app::outputs`).
+    stems: Vec<String>,
     made: Mutex<HashMap<String, Arc<OnceLock<Made>>>>,
     /// Build files per solution (front entries after the solutions), made once for the zip
     /// and the single files alike.
@@ -52,14 +53,13 @@ pub(crate) struct Files {
 
 impl Files {
     pub(crate) fn new(design: &Design, server_bytes: Arc<AtomicUsize>, budget: usize) -> Files {
-        let front_joints: Vec<usize> = design.result.front.iter().map(|s| s.joints()).collect();
-        let solutions = design.result.solutions.len();
+        let stems: Vec<String> = named_solutions(&design.result)
+            .into_iter()
+            .map(|(stem, _)| stem)
+            .collect();
         Files {
-            solutions,
-            builds: (0..solutions + front_joints.len())
-                .map(|_| OnceLock::new())
-                .collect(),
-            front_joints,
+            builds: stems.iter().map(|_| OnceLock::new()).collect(),
+            stems,
             made: Mutex::new(HashMap::new()),
             held: AtomicUsize::new(0),
             server_bytes,
@@ -70,23 +70,12 @@ impl Files {
     /// The names a listing shows (build files are reachable too, by their own names).
     pub(crate) fn names(&self) -> Vec<String> {
         let mut names = vec!["result.json".to_string(), "report.html".to_string()];
-        for stem in self.stems() {
+        for stem in &self.stems {
             for suffix in [".json", ".svg", ".gif", "-build.zip"] {
                 names.push(format!("{stem}{suffix}"));
             }
         }
         names
-    }
-
-    fn stems(&self) -> Vec<String> {
-        (1..=self.solutions)
-            .map(|k| format!("solution-{k}"))
-            .chain(
-                self.front_joints
-                    .iter()
-                    .map(|j| format!("front-{j}-joints")),
-            )
-            .collect()
     }
 
     /// The file `name`, made now if it was not yet (blocking: call off the async threads).
@@ -137,8 +126,8 @@ impl Files {
             "report.html" => return Some(Kind::Report),
             _ => {}
         }
-        let stems = self.stems();
-        let (index, rest) = stems
+        let (index, rest) = self
+            .stems
             .iter()
             .enumerate()
             .find_map(|(k, stem)| Some((k, name.strip_prefix(stem.as_str())?)))?;
@@ -226,7 +215,7 @@ impl Files {
             }
             Kind::BuildZip(index) => {
                 let files = self.build(outcome, *index)?;
-                let folder = format!("{}-build", self.stems()[*index]);
+                let folder = format!("{}-build", self.stems[*index]);
                 zip(&folder, files)
                     .map(|bytes| file(bytes, "application/zip"))
                     .map_err(|e| format!("cannot zip the build files: {e}"))
@@ -268,24 +257,14 @@ fn content_type(name: &str) -> &'static str {
 /// How the page shows a solution: the whole crank range in four seconds, the target
 /// (closed if it is) drawn under it. GIFs are smaller: fewer frames, narrower.
 fn animation_options(kind: AnimationKind, solution: &Solution, target: &Target) -> AnimateOptions {
-    let mut overlay = target.raw.clone();
-    if target.closed && !overlay.is_empty() {
-        overlay.push(overlay[0]);
-    }
     let gif = kind == AnimationKind::Gif;
     AnimateOptions {
         kind,
         frames: if gif { 60 } else { 120 },
         width: Some(if gif { 400 } else { 640 }),
         duration: 4.0,
-        target: Some(overlay),
-        title: Some(format!(
-            "{}: {} joints, CD {}, OD {}",
-            target.name,
-            solution.joints(),
-            linksmith_viz::significant(solution.cd),
-            linksmith_viz::significant(solution.od)
-        )),
+        target: Some(target_overlay(target)),
+        title: Some(solution_title(solution, target)),
         all_paths: false,
     }
 }

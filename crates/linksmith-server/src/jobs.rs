@@ -219,6 +219,10 @@ impl Job {
         if let Some(error) = &state.error {
             value["error"] = json!(error);
         }
+        if let (Some(reason), Status::Running) = (&state.cancel_reason, state.status) {
+            // Asked to stop; the worker ends at its next cancellation check.
+            value["cancelling"] = json!(reason);
+        }
         match &state.outcome {
             Some(outcome) => {
                 value["files"] = json!(outcome.files.names());

@@ -183,13 +183,15 @@ fn clean_name(name: &str) -> String {
     }
 }
 
-/// The field a library validation message is about (the first field name it mentions:
-/// "invalid option: max_joints must be in 4..=20, got 3").
-fn field_of(message: &str) -> Option<String> {
-    message
-        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
-        .find(|word| JOB_FIELDS.contains(word))
-        .map(str::to_string)
+/// The request field a library validation error is about: the option the error names, when
+/// the API has a field of that name.
+fn field_of(error: &anyhow::Error) -> Option<String> {
+    match error.downcast_ref::<linksmith_synth::Error>() {
+        Some(linksmith_synth::Error::Options { option, .. }) if JOB_FIELDS.contains(option) => {
+            Some(option.to_string())
+        }
+        _ => None,
+    }
 }
 
 /// Checks a job body and prepares its target and options.
@@ -252,13 +254,10 @@ pub(crate) fn parse_job(body: &[u8], presets: &[Preset]) -> Result<JobRequest, I
         manufacturable: boolean(&map, "manufacturable")?.unwrap_or(false),
         max_layers,
     };
-    options.validate().map_err(|e| {
-        let message = e.to_string();
-        Invalid {
-            status: 400,
-            field: field_of(&message),
-            message,
-        }
+    options.validate().map_err(|e| Invalid {
+        status: 400,
+        field: field_of(&e),
+        message: e.to_string(),
     })?;
     let target = Target::new(
         &name,

@@ -307,20 +307,33 @@ fn a_job_stops_when_its_last_watcher_leaves_or_its_time_runs_out() {
     // Nobody asks about `left`; `polled` is still being polled (a page without streams).
     let started = Instant::now();
     loop {
-        assert_eq!(
-            server.get(&format!("/api/jobs/{polled}")).json()["status"],
-            "running"
-        );
+        let status = server.get(&format!("/api/jobs/{polled}")).json();
+        assert_eq!(status["status"], "running", "{status}");
+        assert!(status.get("cancelling").is_none(), "{status}");
         if started.elapsed() > Duration::from_secs(3) {
             break;
         }
         std::thread::sleep(Duration::from_millis(200));
     }
+    // The grace (0.7 s) is long past: `left` is cancelled, or being cancelled where a busy
+    // machine takes a moment to reach the worker's next cancellation check (polling it from
+    // here on cannot save it).
     let status = server.get(&format!("/api/jobs/{left}")).json();
+    if status["status"] == "running" {
+        let reason = status["cancelling"].as_str().unwrap_or_default();
+        assert!(reason.contains("watcher"), "{status}");
+    }
+    // Cancel `polled` now, while it is still watched (waiting on `left` below may take
+    // longer than its grace).
+    assert_eq!(server.delete(&format!("/api/jobs/{polled}")).status, 202);
+    let status = server.wait_for(&left, Duration::from_secs(20), |s| s["status"] != "running");
     assert_eq!(status["status"], "cancelled", "{status}");
     assert!(status["error"].as_str().unwrap().contains("watcher"));
-    assert_eq!(server.delete(&format!("/api/jobs/{polled}")).status, 202);
-    server.wait_for(&polled, Duration::from_secs(20), is("cancelled"));
+    let status = server.wait_for(&polled, Duration::from_secs(20), is("cancelled"));
+    assert!(
+        status["error"].as_str().unwrap().contains("by request"),
+        "{status}"
+    );
 
     let limited = TestServer::start(Config {
         job_time_limit: Duration::from_secs(1),

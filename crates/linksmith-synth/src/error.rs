@@ -5,8 +5,14 @@
 #[non_exhaustive]
 pub enum Error {
     /// An option is out of range.
-    #[error("invalid option: {0}")]
-    Options(String),
+    #[error("invalid option: {message}")]
+    Options {
+        /// The option's name in [`crate::SynthesisOptions`] terms (`max_joints`,
+        /// `min_transmission`, ...), for front ends that point at their own field.
+        option: &'static str,
+        /// What is wrong, naming the option, its range and the value given.
+        message: String,
+    },
     /// The target curve is unusable.
     #[error("invalid target: {0}")]
     Target(String),

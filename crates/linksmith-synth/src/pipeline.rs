@@ -170,7 +170,7 @@ impl SynthesisOptions {
 
     /// Checks every value before any work, naming the option and its range.
     pub fn validate(&self) -> Result<()> {
-        let bad = |message: String| Err(Error::Options(message));
+        let bad = |option: &'static str, message: String| Err(Error::Options { option, message });
         for (name, value) in [
             ("retrieve", self.retrieve),
             ("rerank", self.rerank),
@@ -178,7 +178,7 @@ impl SynthesisOptions {
             ("solutions", self.solutions),
         ] {
             if value == 0 {
-                return bad(format!("{name} must be at least 1"));
+                return bad(name, format!("{name} must be at least 1"));
             }
         }
         const MAX_STEPS: usize = 100_000;
@@ -187,58 +187,80 @@ impl SynthesisOptions {
             ("stage2_steps", self.stage2_steps),
         ] {
             if !(8..=MAX_STEPS).contains(&value) {
-                return bad(format!("{name} must be in 8..={MAX_STEPS}, got {value}"));
+                return bad(
+                    name,
+                    format!("{name} must be in 8..={MAX_STEPS}, got {value}"),
+                );
             }
         }
         if let Some(m) = self.max_joints
             && !(4..=linksmith_mech::MAX_JOINTS).contains(&m)
         {
-            return bad(format!(
-                "max_joints must be in 4..={}, got {m}",
-                linksmith_mech::MAX_JOINTS
-            ));
+            return bad(
+                "max_joints",
+                format!(
+                    "max_joints must be in 4..={}, got {m}",
+                    linksmith_mech::MAX_JOINTS
+                ),
+            );
         }
         for (name, value) in [
             ("od_weight", self.od_weight),
             ("chamfer_smoothing", self.chamfer_smoothing),
         ] {
             if !(value.is_finite() && value >= 0.0) {
-                return bad(format!("{name} must be a finite number >= 0, got {value}"));
+                return bad(
+                    name,
+                    format!("{name} must be a finite number >= 0, got {value}"),
+                );
             }
         }
         if !(0.0..=60.0).contains(&self.min_transmission_deg) {
-            return bad(format!(
-                "min_transmission must be in 0..=60 degrees, got {}",
-                self.min_transmission_deg
-            ));
+            return bad(
+                "min_transmission",
+                format!(
+                    "min_transmission must be in 0..=60 degrees, got {}",
+                    self.min_transmission_deg
+                ),
+            );
         }
         if let Some(k) = self.max_extent
             && !(k.is_finite() && k >= 1.0)
         {
-            return bad(format!(
-                "max_extent must be a finite ratio >= 1 (the traced path alone fills the target's box), got {k}"
-            ));
+            return bad(
+                "max_extent",
+                format!(
+                    "max_extent must be a finite ratio >= 1 (the traced path alone fills the target's box), got {k}"
+                ),
+            );
         }
         if let Some([x0, y0, x1, y1]) = self.ground_box
             && !([x0, y0, x1, y1].iter().all(|v| v.is_finite()) && x0 < x1 && y0 < y1)
         {
-            return bad(format!(
-                "ground_box must be finite x0,y0,x1,y1 with x0 < x1 and y0 < y1, got {x0},{y0},{x1},{y1}"
-            ));
+            return bad(
+                "ground_box",
+                format!(
+                    "ground_box must be finite x0,y0,x1,y1 with x0 < x1 and y0 < y1, got {x0},{y0},{x1},{y1}"
+                ),
+            );
         }
         if let Some(l) = self.min_link
             && !(l.is_finite() && l > 0.0)
         {
-            return bad(format!("min_link must be a positive length, got {l}"));
+            return bad(
+                "min_link",
+                format!("min_link must be a positive length, got {l}"),
+            );
         }
         if let Some(units) = &self.units
             && (units.is_empty()
                 || units.len() > 16
                 || !units.chars().all(|c| c.is_ascii_alphanumeric()))
         {
-            return bad(format!(
-                "units must be a short unit name such as mm, cm, m or in, got {units:?}"
-            ));
+            return bad(
+                "units",
+                format!("units must be a short unit name such as mm, cm, m or in, got {units:?}"),
+            );
         }
         Ok(())
     }
@@ -579,7 +601,16 @@ pub fn synthesize(
     };
     let retrieved = retriever.retrieve(atlas, &query, options.retrieve)?;
     let counts_retrieved = retrieved.len();
-    let mut ranked = rerank(target, atlas, &retrieved, options, options.rerank, &limits);
+    let mut ranked = rerank(
+        target,
+        atlas,
+        &retrieved,
+        options,
+        options.rerank,
+        &limits,
+        cancel,
+    );
+    check_cancel()?;
 
     // The front: a retrieval and re-ranking budget of its own for every joint class, so
     // that small mechanisms get refined even where larger ones fit better.
@@ -601,7 +632,17 @@ pub fn synthesize(
             Err(error) => return Err(error.into()),
         };
         front_extra += found.len();
-        for entry in rerank(target, atlas, &found, options, front_rerank(class), &limits) {
+        let class_ranked = rerank(
+            target,
+            atlas,
+            &found,
+            options,
+            front_rerank(class),
+            &limits,
+            cancel,
+        );
+        check_cancel()?;
+        for entry in class_ranked {
             if !ranked.iter().any(|r| r.1 == entry.1) {
                 ranked.push(entry);
             }
@@ -919,6 +960,7 @@ fn rerank(
     options: &SynthesisOptions,
     count: usize,
     limits: &Limits,
+    cancel: &AtomicBool,
 ) -> Vec<Ranked> {
     // An open stroke can be drawn over part of a candidate's loop (the learned retriever
     // finds candidates by such partial matches) or, retracing, over its whole loop: it is
@@ -936,6 +978,11 @@ fn rerank(
     let mut ranked: Vec<Ranked> = retrieved
         .par_iter()
         .flat_map_iter(|candidate| {
+            // Registering thousands of candidates takes seconds on a busy machine: a
+            // cancelled run skips the rest (the caller then reports the cancellation).
+            if cancel.load(Ordering::Relaxed) {
+                return None.into_iter().chain(None);
+            }
             let sub_arc = stroke.as_ref().and_then(|stroke| {
                 let stored = atlas.curve(candidate.atlas_index).len();
                 let curve = atlas_curve(atlas, candidate.atlas_index, stored);
@@ -996,6 +1043,9 @@ fn rerank(
         ranked = ranked
             .into_par_iter()
             .map(|(residual, index, registration)| {
+                if cancel.load(Ordering::Relaxed) {
+                    return (residual, index, registration);
+                }
                 let factor = working_mechanism(atlas, index, &registration, target)
                     .and_then(|m| motion_extent(&m))
                     .map_or(4.0, |extent| {

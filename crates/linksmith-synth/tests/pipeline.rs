@@ -269,6 +269,44 @@ fn when_every_candidate_is_refused_the_error_says_how_close_they_came() {
     assert!(error.contains("relax these limits"), "{error}");
 }
 
+/// Regression: re-ranking thousands of candidates took seconds without a cancellation
+/// check (a web job abandoned by its watchers kept running); a cancelled re-ranking must end
+/// as `Cancelled`, not as "no candidates".
+#[test]
+fn a_cancel_during_retrieval_ends_the_run_as_cancelled() {
+    let target = Target::new("known", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    for front in [false, true] {
+        let cancel = AtomicBool::new(false);
+        let stages = std::sync::Mutex::new(Vec::new());
+        let progress = |event: linksmith_synth::Event| {
+            if let linksmith_synth::Event::Stage { name, .. } = event {
+                stages.lock().unwrap().push(name);
+                cancel.store(true, std::sync::atomic::Ordering::SeqCst);
+            }
+        };
+        let options = SynthesisOptions {
+            retrieve: 2000,
+            rerank: 500,
+            front,
+            ..small_options()
+        };
+        let error = synthesize(
+            &target,
+            atlas(),
+            &ExactRetriever::default(),
+            &options,
+            &progress,
+            &cancel,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(error, linksmith_synth::Error::Cancelled),
+            "{error}"
+        );
+        assert_eq!(*stages.lock().unwrap(), ["retrieval"]);
+    }
+}
+
 #[test]
 fn refinement_decreases_the_objective() {
     let target = Target::new(
