@@ -72,11 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.mechanism.display()
         )
     })?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create directory {}", args.out.display()))?;
-    for file in &build.files {
-        crate::util::write_atomic(&args.out.join(&file.name), file.contents.as_bytes())?;
-    }
+    let written = build.write_to(&args.out)?;
     for line in build.layers.split_plate_lines(&mechanism) {
         eprintln!("{line}");
     }
@@ -86,8 +82,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         build.files.len(),
         args.out.display()
     );
-    for file in &build.files {
-        outln!("{}", args.out.join(&file.name).display())?;
+    for path in &written {
+        outln!("{}", path.display())?;
     }
     anyhow::ensure!(
         build.layers.violations.is_empty(),

@@ -47,6 +47,91 @@ impl DesignOptions {
         Ok(())
     }
 
+    /// The options of the named preset ([`SynthesisOptions::PRESETS`]) with some fields set by
+    /// name: any field of [`SynthesisOptions`] as its JSON form names it (`"max_extent":
+    /// null` lifts the extent limit; a nested object such as `bfgs` is merged field by
+    /// field), plus `manufacturable` and `max_layers`. What the Python package's keyword
+    /// arguments become; validated like any other options.
+    pub fn from_overrides(
+        preset: &str,
+        overrides: &serde_json::Map<String, serde_json::Value>,
+    ) -> anyhow::Result<Self> {
+        let base = SynthesisOptions::preset(preset).ok_or_else(|| {
+            let names: Vec<&str> = SynthesisOptions::PRESETS.iter().map(|p| p.0).collect();
+            anyhow::anyhow!(
+                "unknown preset {preset:?}; the presets are {}",
+                names.join(", ")
+            )
+        })?;
+        let serde_json::Value::Object(mut fields) = serde_json::to_value(&base)? else {
+            unreachable!("options serialise to an object");
+        };
+        let base_fields = fields.clone();
+        let mut options = DesignOptions::default();
+        for (key, value) in overrides {
+            match (key.as_str(), fields.get_mut(key)) {
+                ("manufacturable", _) => {
+                    options.manufacturable = value.as_bool().ok_or_else(|| {
+                        anyhow::anyhow!("manufacturable must be true or false, got {value}")
+                    })?;
+                }
+                ("max_layers", _) => {
+                    options.max_layers = match value {
+                        serde_json::Value::Null => None,
+                        _ => Some(
+                            value
+                                .as_u64()
+                                .and_then(|n| usize::try_from(n).ok())
+                                .ok_or_else(|| {
+                                    anyhow::anyhow!(
+                                        "max_layers must be a whole number, got {value}"
+                                    )
+                                })?,
+                        ),
+                    };
+                }
+                (_, Some(serde_json::Value::Object(inner))) if value.is_object() => {
+                    for (k, v) in value.as_object().into_iter().flatten() {
+                        anyhow::ensure!(
+                            inner.contains_key(k),
+                            "unknown option {key}.{k}; {key} has {}",
+                            inner.keys().cloned().collect::<Vec<_>>().join(", ")
+                        );
+                        inner.insert(k.clone(), v.clone());
+                    }
+                }
+                (_, Some(slot)) => *slot = value.clone(),
+                (_, None) => {
+                    let mut names: Vec<&str> = fields.keys().map(String::as_str).collect();
+                    names.extend(["manufacturable", "max_layers"]);
+                    anyhow::bail!(
+                        "unknown option {key:?}; the options are {}",
+                        names.join(", ")
+                    );
+                }
+            }
+        }
+        options.synthesis = match serde_json::from_value(serde_json::Value::Object(fields.clone()))
+        {
+            Ok(synthesis) => synthesis,
+            Err(error) => {
+                // serde does not say which field: try them one at a time to name it.
+                let culprit = overrides.keys().find(|key| {
+                    let mut one = base_fields.clone();
+                    one.insert((*key).clone(), fields[key.as_str()].clone());
+                    serde_json::from_value::<SynthesisOptions>(serde_json::Value::Object(one))
+                        .is_err()
+                });
+                match culprit {
+                    Some(key) => anyhow::bail!("option {key}: {error} (got {})", overrides[key]),
+                    None => anyhow::bail!("invalid option value: {error}"),
+                }
+            }
+        };
+        options.validate()?;
+        Ok(options)
+    }
+
     /// Whether buildable solutions are asked for.
     pub fn wants_layering(&self) -> bool {
         self.manufacturable || self.max_layers.is_some()
@@ -328,5 +413,50 @@ impl Design {
             atlas: self.atlas.display().to_string(),
             retriever: &self.retriever,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn overrides(value: serde_json::Value) -> anyhow::Result<DesignOptions> {
+        DesignOptions::from_overrides("default", value.as_object().unwrap())
+    }
+
+    #[test]
+    fn overrides_set_fields_by_name_over_the_preset() {
+        let options = overrides(json!({
+            "seed": 3,
+            "max_extent": null,
+            "stage2_iterations": 40,
+            "bfgs": {"initial_step": 0.05},
+            "max_layers": 4,
+        }))
+        .unwrap();
+        let default = SynthesisOptions::default();
+        assert_eq!(options.synthesis.seed, 3);
+        assert_eq!(options.synthesis.max_extent, None);
+        assert_eq!(options.synthesis.stage2_iterations, 40);
+        assert_eq!(options.synthesis.retrieve, default.retrieve);
+        assert_eq!(options.synthesis.bfgs.initial_step, 0.05);
+        assert_eq!(options.synthesis.bfgs.c2, default.bfgs.c2);
+        assert_eq!(options.max_layers, Some(4));
+        assert!(options.wants_layering());
+        let reference = DesignOptions::from_overrides("reference", &Default::default()).unwrap();
+        assert_eq!(reference.synthesis.keep, SynthesisOptions::reference().keep);
+    }
+
+    #[test]
+    fn bad_overrides_are_named() {
+        let message = |value| overrides(value).unwrap_err().to_string();
+        assert!(message(json!({"sead": 1})).contains("unknown option \"sead\""));
+        assert!(message(json!({"retrieve": "many"})).contains("option retrieve"));
+        assert!(message(json!({"od_weight": -1.0})).contains("od_weight"));
+        assert!(message(json!({"bfgs": {"nope": 1}})).contains("unknown option bfgs.nope"));
+        assert!(message(json!({"max_layers": 0})).contains("max_layers"));
+        let preset = DesignOptions::from_overrides("quick", &Default::default()).unwrap_err();
+        assert!(preset.to_string().contains("unknown preset"), "{preset}");
     }
 }

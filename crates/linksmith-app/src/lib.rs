@@ -13,7 +13,8 @@
 //! - [`eval`]: the benchmark protocol (suites, best of N runs, joint-limit sweeps);
 //! - [`report`] and [`outputs`]: the HTML reports, the text table and the per-solution files;
 //! - the single-purpose jobs: [`motion`] (simulate a mechanism), [`curves`] (describe and
-//!   compare curves), [`making`] (layers and build files), [`animation`], [`training`];
+//!   compare curves), [`making`] (layers and build files), [`animation`], [`training`],
+//!   [`batch`] (many mechanisms at once, and gradients of losses on their paths);
 //! - [`Progress`]: the events long work emits; callers draw them (bars, streams, tqdm);
 //! - [`write_atomic`]: the one atomic file writer.
 //!
@@ -22,6 +23,7 @@
 
 pub mod animation;
 pub mod atlas;
+pub mod batch;
 pub mod curves;
 mod design;
 pub mod eval;

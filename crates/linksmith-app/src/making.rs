@@ -119,6 +119,21 @@ pub struct Build {
 }
 
 impl Build {
+    /// Writes every file into `dir` (created if missing), each atomically; returns their
+    /// paths in the order of [`Build::files`].
+    pub fn write_to(&self, dir: &std::path::Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create directory {}", dir.display()))?;
+        self.files
+            .iter()
+            .map(|file| {
+                let path = dir.join(&file.name);
+                crate::write_atomic(&path, file.contents.as_bytes())?;
+                Ok(path)
+            })
+            .collect()
+    }
+
     /// One line: layers, plates and bars, optimality, the replay check.
     pub fn summary(&self) -> String {
         let layering = &self.layers.layering;

@@ -6,6 +6,7 @@ use anyhow::Context;
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 use linksmith_synth::{Solution, SynthesisResult, Target};
 
+use crate::animation::{AnimateOptions, AnimationKind};
 use crate::write_atomic;
 
 /// Every returned mechanism with the file stem its outputs use, in order: `solution-N` for
@@ -58,6 +59,25 @@ pub fn solution_title(solution: &Solution, target: &Target) -> String {
         linksmith_viz::significant(solution.cd),
         linksmith_viz::significant(solution.od),
     )
+}
+
+/// How a solution is animated for people to look at (the web app's files, Python's
+/// `Solution.animate`): 120 frames (60 for a GIF) over 4 s, the target overlaid, titled.
+pub fn solution_animation(
+    kind: AnimationKind,
+    solution: &Solution,
+    target: &Target,
+) -> AnimateOptions {
+    let gif = kind == AnimationKind::Gif;
+    AnimateOptions {
+        kind,
+        frames: if gif { 60 } else { 120 },
+        width: Some(if gif { 400 } else { 640 }),
+        duration: 4.0,
+        target: Some(target_overlay(target)),
+        title: Some(solution_title(solution, target)),
+        all_paths: false,
+    }
 }
 
 /// Mechanism at the start of its range, its traced path and the target overlaid.

@@ -13,8 +13,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use linksmith_app::Design;
-use linksmith_app::animation::{AnimateOptions, AnimationKind, animate};
-use linksmith_app::outputs::{named_solutions, solution_title, target_overlay};
+use linksmith_app::animation::{AnimationKind, animate};
+use linksmith_app::outputs::{named_solutions, solution_animation};
 use linksmith_make::LayerOptions;
 use linksmith_make::fabrication::{BuildFile, FabricationOptions};
 use linksmith_synth::{Solution, Target};
@@ -192,7 +192,7 @@ impl Files {
             }
             Kind::Animation(index, animation) => {
                 let solution = Self::solution(outcome, *index);
-                let options = animation_options(*animation, solution, &outcome.request.target);
+                let options = solution_animation(*animation, solution, &outcome.request.target);
                 let made = animate(&solution.mechanism, &options)
                     .map_err(|e| format!("cannot animate: {e:#}"))?;
                 let content_type = if *animation == AnimationKind::Gif {
@@ -251,21 +251,6 @@ fn content_type(name: &str) -> &'static str {
         "gif" => "image/gif",
         "zip" => "application/zip",
         _ => "text/plain; charset=utf-8",
-    }
-}
-
-/// How the page shows a solution: the whole crank range in four seconds, the target
-/// (closed if it is) drawn under it. GIFs are smaller: fewer frames, narrower.
-fn animation_options(kind: AnimationKind, solution: &Solution, target: &Target) -> AnimateOptions {
-    let gif = kind == AnimationKind::Gif;
-    AnimateOptions {
-        kind,
-        frames: if gif { 60 } else { 120 },
-        width: Some(if gif { 400 } else { 640 }),
-        duration: 4.0,
-        target: Some(target_overlay(target)),
-        title: Some(solution_title(solution, target)),
-        all_paths: false,
     }
 }
 
