@@ -16,7 +16,7 @@ use crate::value_error;
 
 /// A mechanism atlas: random mechanisms with their target joints' normalised curves,
 /// memory-mapped from its directory.
-#[pyclass(name = "Atlas", module = "linksmith._linksmith", frozen)]
+#[pyclass(name = "Atlas", module = "linksmith._linksmith", frozen, sequence)]
 pub struct PyAtlas {
     pub(crate) inner: Arc<Atlas>,
 }

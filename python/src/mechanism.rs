@@ -173,6 +173,15 @@ impl PyMechanism {
         self.inner.to_json_pretty()
     }
 
+    /// The mechanism in pylinkage's JSON format (`pylinkage.mechanism.mechanism_from_json`),
+    /// as `linksmith build` writes it: joints at the start of the crank-angle range, the
+    /// crank a driver link stepping through the range in `steps` steps.
+    #[pyo3(signature = (steps = 120))]
+    fn to_pylinkage_json(&self, steps: usize) -> PyResult<String> {
+        let motion = linksmith_make::Motion::replay(&self.inner, steps).map_err(value_error)?;
+        Ok(linksmith_make::fabrication::pylinkage_json(&self.inner, &motion).to_string())
+    }
+
     /// Joint positions in the stored configuration, `[n, 2]`.
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
