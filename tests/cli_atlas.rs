@@ -247,3 +247,130 @@ fn write_npy(path: &Path, descr: &str, shape: &[usize], data: Vec<u8>) {
     bytes.extend_from_slice(&data);
     std::fs::write(path, bytes).unwrap();
 }
+
+/// Every file under `dir`, relative path to bytes.
+fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(at) = stack.pop() {
+        for entry in std::fs::read_dir(&at).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let bytes = std::fs::read(&path).unwrap();
+                out.insert(path.strip_prefix(dir).unwrap().to_path_buf(), bytes);
+            }
+        }
+    }
+    out
+}
+
+fn spawn_generate(dir: &Path) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_linksmith"))
+        .args([
+            "atlas",
+            "generate",
+            "--count",
+            "12000",
+            "--seed",
+            "7",
+            "--threads",
+            "1",
+        ])
+        .arg("--out")
+        .arg(dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Two generations racing for one directory, the first killed mid-run: the second waits
+/// for the lock (saying so), resumes what the first left, and the atlas is byte-identical
+/// to a solo run's. A generation killed with nobody to finish it leaves an atlas that every
+/// command refuses with a message saying how to resume it, and resuming it gives the same
+/// bytes.
+#[test]
+fn racing_and_killed_generations_leave_a_complete_identical_atlas_or_a_clear_message() {
+    let temp = tempfile::tempdir().unwrap();
+    let solo = temp.path().join("solo");
+    let status = spawn_generate(&solo).wait_with_output().unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let expected = tree(&solo);
+
+    let raced = temp.path().join("raced");
+    let mut first = spawn_generate(&raced);
+    // The first holds the lock once its directory appears.
+    let started = std::time::Instant::now();
+    while !raced.join(linksmith_atlas::STATE_FILE).exists() {
+        assert!(
+            started.elapsed().as_secs() < 30,
+            "the first generation never started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let second = spawn_generate(&raced);
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let second = second.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(
+        stderr.contains("another process is writing the atlas"),
+        "{stderr}"
+    );
+    // It resumed the killed run's work, or (on a machine fast enough for the first to finish
+    // before it was killed) found the complete atlas.
+    assert!(
+        second.status.success() || stderr.contains("already holds a complete atlas"),
+        "{stderr}"
+    );
+    assert!(
+        tree(&raced) == expected,
+        "the raced atlas differs from the solo one"
+    );
+
+    let killed = temp.path().join("killed");
+    let mut alone = spawn_generate(&killed);
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    alone.kill().unwrap();
+    alone.wait().unwrap();
+    assert!(
+        !killed.join("manifest.json").exists(),
+        "12000 mechanisms in 1 s on one thread?"
+    );
+    for args in [
+        vec!["atlas", "info", killed.to_str().unwrap()],
+        vec![
+            "synth",
+            "--target",
+            "examples/heart.csv",
+            "--atlas",
+            killed.to_str().unwrap(),
+        ],
+    ] {
+        let output = linksmith(&args);
+        assert_eq!(output.status.code(), Some(1), "{args:?}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            stderr.contains("the atlas generation was interrupted")
+                && stderr.contains("run the same `linksmith atlas generate` command again"),
+            "{args:?}: {stderr}"
+        );
+    }
+    let resumed = spawn_generate(&killed).wait_with_output().unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert!(
+        tree(&killed) == expected,
+        "the resumed atlas differs from the solo one"
+    );
+}

@@ -78,6 +78,14 @@ pub fn generate_atlas(
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &AtomicBool,
 ) -> linksmith_atlas::Result<GenerateSummary> {
+    // The generator waits for the directory's lock in silence: say why nothing happens.
+    if linksmith_atlas::DirLock::try_acquire(dir)?.is_none() {
+        progress(Progress::Note(format!(
+            "another process is writing the atlas {}; waiting for it to finish (lock {})",
+            dir.display(),
+            linksmith_atlas::lock_path(dir).display()
+        )));
+    }
     progress(Progress::Stage {
         name: "atlas".into(),
         total: options.count,

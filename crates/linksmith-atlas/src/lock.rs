@@ -44,6 +44,26 @@ impl DirLock {
         Ok(Self { _file: file, path })
     }
 
+    /// Takes the lock of `dir` if nobody holds it; `None` if another process (or another
+    /// handle in this one) does.
+    pub fn try_acquire(dir: &Path) -> Result<Option<Self>> {
+        let path = lock_path(dir);
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        match file.try_lock() {
+            Ok(()) => Ok(Some(Self { _file: file, path })),
+            Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+            Err(std::fs::TryLockError::Error(e)) => Err(Error::io(&path, e)),
+        }
+    }
+
     /// The lock file.
     pub fn path(&self) -> &Path {
         &self.path
@@ -63,6 +83,16 @@ pub fn lock_path(dir: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn try_acquire_says_when_the_lock_is_held() {
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("atlas");
+        let first = DirLock::try_acquire(&dir).unwrap().expect("free");
+        assert!(DirLock::try_acquire(&dir).unwrap().is_none());
+        drop(first);
+        assert!(DirLock::try_acquire(&dir).unwrap().is_some());
+    }
 
     #[test]
     fn a_second_holder_waits_for_the_first() {

@@ -17,7 +17,7 @@ use linksmith_app::animation::{AnimationKind, animate};
 use linksmith_app::outputs::{named_solutions, solution_animation};
 use linksmith_make::LayerOptions;
 use linksmith_make::fabrication::{BuildFile, FabricationOptions};
-use linksmith_synth::{Solution, Target};
+use linksmith_synth::Solution;
 
 use crate::jobs::{Outcome, lock};
 
