@@ -30,6 +30,8 @@ mod examples;
 mod files;
 mod jobs;
 mod request;
+#[cfg(test)]
+mod request_fuzz;
 mod routes;
 
 pub use request::{MAX_COORDINATE, MAX_POINTS, MAX_SOLUTIONS, MIN_POINTS};

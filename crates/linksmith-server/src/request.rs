@@ -18,7 +18,7 @@ pub const MAX_COORDINATE: f64 = 1e100;
 pub const MAX_SOLUTIONS: usize = 20;
 
 /// Fields of a job body, in the order the API documents them.
-const JOB_FIELDS: [&str; 13] = [
+pub(crate) const JOB_FIELDS: [&str; 13] = [
     "points",
     "closed",
     "name",
