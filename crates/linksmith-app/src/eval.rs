@@ -143,7 +143,13 @@ impl EvalOptions {
     /// Refuses out-of-range options before any work.
     pub fn validate(&self) -> anyhow::Result<()> {
         self.synthesis.validate()?;
-        anyhow::ensure!(self.runs >= 1, "runs must be at least 1");
+        if self.runs == 0 {
+            return Err(linksmith_synth::Error::Options {
+                option: "runs",
+                message: "runs must be at least 1, got 0".into(),
+            }
+            .into());
+        }
         for limit in self.max_joints.iter().flatten() {
             let options = SynthesisOptions {
                 max_joints: Some(*limit),
