@@ -73,7 +73,7 @@ macro_rules! out {
 
 /// Prints one JSON value on its own line to stdout.
 pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
-    let text = serde_json::to_string(value)?;
+    let text = linksmith_app::to_json_text(value)?;
     outln!("{text}")
 }
 

@@ -212,8 +212,10 @@ def to_pylinkage(mechanism: Mechanism, angles: Optional[Sequence[float]] = None)
     return convert(mechanism, angles)
 
 
-def from_pylinkage(linkage) -> Mechanism:
-    """A ``pylinkage`` linkage of revolute joints as a :class:`Mechanism`."""
+def from_pylinkage(linkage, target: Any = None, units: Optional[str] = None) -> Mechanism:
+    """A ``pylinkage`` linkage of ground joints, one crank and revolute joints as a
+    :class:`Mechanism`; ``target`` defaults to the last moving joint that is not the crank
+    tip (pylinkage has no target joint); an index, a joint id or a joint."""
     from ._pylinkage import from_pylinkage as convert
 
-    return convert(linkage)
+    return convert(linkage, target=target, units=units)

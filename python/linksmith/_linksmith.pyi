@@ -52,6 +52,7 @@ class Mechanism:
     @property
     def units(self) -> Optional[str]: ...
     def with_positions(self, positions: Sequence[Sequence[float]]) -> Mechanism: ...
+    def with_crank_angle_range(self, range: Optional[tuple[float, float]]) -> Mechanism: ...
     def animate(
         self,
         frames: int = 120,
@@ -133,7 +134,7 @@ class Design:
 
 Mechanisms = Union[Mechanism, Sequence[Mechanism]]
 
-def simulate(mechanisms: Mechanisms, angles: ArrayLike) -> npt.NDArray[np.float64]: ...
+def simulate(mechanisms: Mechanisms, angles: ArrayLike, target_only: bool = False) -> npt.NDArray[np.float64]: ...
 def simulate_with_grad(
     mechanisms: Mechanisms,
     angles: ArrayLike,

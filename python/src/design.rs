@@ -218,7 +218,7 @@ impl PyDesign {
 }
 
 fn json_object<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
-    let text = serde_json::to_string(value).map_err(value_error)?;
+    let text = linksmith_app::to_json_text(value).map_err(value_error)?;
     py.import("json")?.call_method1("loads", (text,))
 }
 
@@ -279,7 +279,7 @@ impl PyDesign {
 
     /// The versioned JSON form (`"schema": 1`), as `synth --json` prints it.
     fn to_json(&self) -> PyResult<String> {
-        serde_json::to_string(&self.design.to_json()).map_err(value_error)
+        linksmith_app::to_json_text(&self.design.to_json()).map_err(value_error)
     }
 
     /// Writes every solution's (and front entry's) mechanism JSON and picture into `dir`,
@@ -381,7 +381,7 @@ impl PySolution {
         } else {
             json.solutions
         };
-        serde_json::to_string(&list[self.index]).map_err(value_error)
+        linksmith_app::to_json_text(&list[self.index]).map_err(value_error)
     }
 
     /// The animated SVG: the mechanism turning, its path, and the target under it.

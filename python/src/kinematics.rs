@@ -1,7 +1,7 @@
 //! `simulate` and `simulate_with_grad`: batches of mechanisms as numpy arrays, through
 //! [`linksmith_app::batch`].
 
-use linksmith_app::batch::{PathLoss, gradient_many, simulate_many};
+use linksmith_app::batch::{Joints, PathLoss, gradient_many, simulate_many};
 use numpy::{
     AllowTypeChange, IntoPyArray, PyArray1, PyArray3, PyArray4, PyArrayLike1, PyArrayLike2,
     PyArrayLikeDyn,
@@ -24,19 +24,28 @@ fn points(array: &PyArrayLike2<'_, f64, AllowTypeChange>, name: &str) -> PyResul
 
 /// Every joint of every mechanism at each absolute crank angle (radians):
 /// `[B, n, T, 2]` float64 for `B` mechanisms (one mechanism gives `B = 1`), `n` the largest
-/// joint count. Padding joints, and a mechanism's positions from the angle where it locks
-/// on, are NaN. The GIL is released while it runs, over all cores.
+/// joint count; with `target_only`, `[B, 1, T, 2]`: each mechanism's target joint (no
+/// padding, far less memory for big batches). Padding joints, and a mechanism's positions
+/// from the angle where it locks on, are NaN. The GIL is released while it runs, over all
+/// cores.
 #[pyfunction]
+#[pyo3(signature = (mechanisms, angles, target_only = false))]
 pub fn simulate<'py>(
     py: Python<'py>,
     mechanisms: &Bound<'py, PyAny>,
     angles: PyArrayLike1<'py, f64, AllowTypeChange>,
+    target_only: bool,
 ) -> PyResult<Bound<'py, PyArray4<f64>>> {
     let mechanisms = mechanisms_of(mechanisms)?;
     let angles = angles.as_array().to_vec();
     let count = mechanisms.len();
+    let kept = if target_only {
+        Joints::Target
+    } else {
+        Joints::All
+    };
     let motion = py
-        .detach(|| simulate_many(&mechanisms, &angles))
+        .detach(|| simulate_many(&mechanisms, &angles, kept))
         .map_err(value_error)?;
     let array = numpy::ndarray::Array4::from_shape_vec(
         (count, motion.joints, motion.steps, 2),

@@ -15,9 +15,19 @@ mod metrics;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-/// An error of the library as a Python `ValueError`, with its causes.
+/// An error of the library as a Python `ValueError`, with each cause its message does not
+/// already include (as the CLI reports errors).
 pub(crate) fn value_error(error: impl Into<anyhow::Error>) -> PyErr {
-    PyValueError::new_err(format!("{:#}", error.into()))
+    let error = error.into();
+    let mut message = error.to_string();
+    for cause in error.chain().skip(1) {
+        let text = cause.to_string();
+        if !message.contains(&text) {
+            message.push_str(": ");
+            message.push_str(&text);
+        }
+    }
+    PyValueError::new_err(message)
 }
 
 #[pymodule]

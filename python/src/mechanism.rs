@@ -175,7 +175,9 @@ impl PyMechanism {
 
     /// The mechanism in pylinkage's JSON format (`pylinkage.mechanism.mechanism_from_json`),
     /// as `linksmith build` writes it: joints at the start of the crank-angle range, the
-    /// crank a driver link stepping through the range in `steps` steps.
+    /// crank a driver link stepping through the range in `steps` steps. pylinkage turns
+    /// the driver before it yields a pose, so its first pose is one step past the start;
+    /// `linksmith.to_pylinkage` takes care of that.
     #[pyo3(signature = (steps = 120))]
     fn to_pylinkage_json(&self, steps: usize) -> PyResult<String> {
         let motion = linksmith_make::Motion::replay(&self.inner, steps).map_err(value_error)?;
@@ -241,6 +243,15 @@ impl PyMechanism {
     fn with_positions(&self, positions: Vec<[f64; 2]>) -> PyResult<Self> {
         self.inner
             .with_positions(positions)
+            .map(Self::new)
+            .map_err(value_error)
+    }
+
+    /// A copy turning over `(start, end)` radians instead (`None`: a full turn from 0).
+    #[pyo3(signature = (range))]
+    fn with_crank_angle_range(&self, range: Option<(f64, f64)>) -> PyResult<Self> {
+        self.inner
+            .with_crank_angle_range(range.map(|(a, b)| [a, b]))
             .map(Self::new)
             .map_err(value_error)
     }

@@ -176,3 +176,24 @@ def test_layers_and_build(tmp_path):
     names = {p.name for p in map(__import__("pathlib").Path, written)}
     assert "pylinkage.json" in names and all((tmp_path / "build" / n).is_file() for n in names)
     assert not [p for p in (tmp_path / "build").iterdir() if ".tmp" in p.name]
+
+
+def test_target_only_batches_and_crank_ranges():
+    mechanisms = [linksmith.Mechanism.load(ROOT / "examples" / n) for n in ["fourbar.json", "jansen.json"]]
+    angles = np.linspace(0, 2 * np.pi, 90)
+    full = linksmith.simulate(mechanisms, angles)
+    targets = linksmith.simulate(mechanisms, angles, target_only=True)
+    assert targets.shape == (2, 1, 90, 2)
+    for b, mechanism in enumerate(mechanisms):
+        np.testing.assert_array_equal(targets[b, 0], full[b, mechanism.target])
+    half = mechanisms[0].with_crank_angle_range((-1.0, 1.0))
+    assert half.crank_angle_range == (-1.0, 1.0)
+    assert json.loads(half.to_json())["crank_angle_range"] == [-1.0, 1.0]
+    assert half.with_crank_angle_range(None).crank_angle_range == (0.0, 2 * np.pi)
+
+
+def test_errors_say_their_cause_once():
+    with pytest.raises(ValueError) as error:
+        linksmith.Mechanism.from_json('{"positions": [[0, 0]]}')
+    message = str(error.value)
+    assert "ground" in message and message.count("missing field") == 1, message

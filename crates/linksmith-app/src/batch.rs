@@ -14,10 +14,22 @@ use rayon::prelude::*;
 /// split the batch.
 pub const MAX_BATCH_VALUES: usize = 1 << 30;
 
+/// Which joints' paths a batch simulation keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Joints {
+    /// Every joint (the array is as wide as the largest mechanism).
+    #[default]
+    All,
+    /// Each mechanism's target joint only (one row per mechanism: no padding, a fraction
+    /// of the memory).
+    Target,
+}
+
 /// Paths of a batch in one row-major array.
 #[derive(Debug, Clone)]
 pub struct BatchMotion {
-    /// Joints per mechanism in the array (the largest mechanism's count).
+    /// Joints per mechanism in the array (the largest mechanism's count, or 1 for
+    /// [`Joints::Target`]).
     pub joints: usize,
     /// Crank angles.
     pub steps: usize,
@@ -28,12 +40,19 @@ pub struct BatchMotion {
     pub locks: Vec<Option<Lock>>,
 }
 
-fn dense_size(mechanisms: &[Mechanism], steps: usize) -> anyhow::Result<(usize, usize)> {
-    let joints = mechanisms
-        .iter()
-        .map(Mechanism::joint_count)
-        .max()
-        .unwrap_or(0);
+fn dense_size(
+    mechanisms: &[Mechanism],
+    steps: usize,
+    kept: Joints,
+) -> anyhow::Result<(usize, usize)> {
+    let joints = match kept {
+        Joints::All => mechanisms
+            .iter()
+            .map(Mechanism::joint_count)
+            .max()
+            .unwrap_or(0),
+        Joints::Target => usize::from(!mechanisms.is_empty()),
+    };
     let values = mechanisms
         .len()
         .checked_mul(joints)
@@ -58,11 +77,16 @@ fn check_angles(angles: &[f64]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Simulates every mechanism at `angles` (absolute crank angles, radians), in parallel.
-pub fn simulate_many(mechanisms: &[Mechanism], angles: &[f64]) -> anyhow::Result<BatchMotion> {
+/// Simulates every mechanism at `angles` (absolute crank angles, radians), in parallel,
+/// keeping the paths of `kept` joints.
+pub fn simulate_many(
+    mechanisms: &[Mechanism],
+    angles: &[f64],
+    kept: Joints,
+) -> anyhow::Result<BatchMotion> {
     check_angles(angles)?;
     let steps = angles.len();
-    let (joints, values) = dense_size(mechanisms, steps)?;
+    let (joints, values) = dense_size(mechanisms, steps, kept)?;
     let angles = CrankAngles::from_angles(angles.to_vec());
     let batch = Batch::from_mechanisms(mechanisms);
     let mut positions = vec![f64::NAN; values];
@@ -77,9 +101,13 @@ pub fn simulate_many(mechanisms: &[Mechanism], angles: &[f64]) -> anyhow::Result
             .map_init(Trajectories::default, |paths, (out, item)| {
                 let assembly = simulate(&item.linkage, &item.positions, &angles, paths);
                 let assembled = assembly.lock().map_or(steps, |lock| lock.index);
-                for joint in 0..paths.joint_count() {
+                let rows: Vec<usize> = match kept {
+                    Joints::All => (0..paths.joint_count()).collect(),
+                    Joints::Target => vec![item.linkage.target()],
+                };
+                for (slot, joint) in rows.into_iter().enumerate() {
                     let (x, y) = paths.path(joint);
-                    let row = &mut out[joint * steps * 2..(joint + 1) * steps * 2];
+                    let row = &mut out[slot * steps * 2..(slot + 1) * steps * 2];
                     for t in 0..assembled {
                         row[2 * t] = x[t];
                         row[2 * t + 1] = y[t];
@@ -124,7 +152,7 @@ pub fn gradient_many(
 ) -> anyhow::Result<Vec<LossAndGradient>> {
     check_angles(angles)?;
     let steps = angles.len();
-    let (joints, values) = dense_size(mechanisms, steps)?;
+    let (joints, values) = dense_size(mechanisms, steps, Joints::All)?;
     match loss {
         PathLoss::Weighted(weights) => anyhow::ensure!(
             weights.len() == values,
@@ -253,7 +281,7 @@ mod tests {
     fn dense_batches_match_one_by_one_simulation_and_pad_with_nan() {
         let mechanisms = [triangle(), fourbar(0.0)];
         let angles = angles(50);
-        let batch = simulate_many(&mechanisms, &angles).unwrap();
+        let batch = simulate_many(&mechanisms, &angles, Joints::All).unwrap();
         assert_eq!((batch.joints, batch.steps), (5, 50));
         for (b, mechanism) in mechanisms.iter().enumerate() {
             let motion = crate::motion::simulate_motion(mechanism, [0.0, angles[49]], 50);
@@ -272,6 +300,14 @@ mod tests {
             }
             assert_eq!(batch.locks[b], motion.lock());
         }
+        let targets = simulate_many(&mechanisms, &angles, Joints::Target).unwrap();
+        assert_eq!((targets.joints, targets.positions.len()), (1, 2 * 50 * 2));
+        for (b, mechanism) in mechanisms.iter().enumerate() {
+            let from = ((b * 5 + mechanism.target()) * 50) * 2;
+            let all = &batch.positions[from..from + 100];
+            let one = &targets.positions[b * 100..(b + 1) * 100];
+            assert!(all.iter().zip(one).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
     }
 
     /// Central differences of each loss against the adjoint gradient.
@@ -279,7 +315,7 @@ mod tests {
     fn gradients_match_finite_differences() {
         let mechanism = fourbar(0.0);
         let angles = angles(64);
-        let base = simulate_many(std::slice::from_ref(&mechanism), &angles).unwrap();
+        let base = simulate_many(std::slice::from_ref(&mechanism), &angles, Joints::All).unwrap();
         assert!(base.locks[0].is_none(), "the test mechanism must turn");
         let weights: Vec<f64> = (0..base.positions.len())
             .map(|k| ((k * 7919) % 13) as f64 / 13.0 - 0.4)
@@ -336,8 +372,8 @@ mod tests {
     #[test]
     fn bad_batches_are_refused() {
         let mechanisms = [fourbar(0.0)];
-        assert!(simulate_many(&mechanisms, &[]).is_err());
-        let error = simulate_many(&mechanisms, &[0.0, f64::NAN]).unwrap_err();
+        assert!(simulate_many(&mechanisms, &[], Joints::All).is_err());
+        let error = simulate_many(&mechanisms, &[0.0, f64::NAN], Joints::All).unwrap_err();
         assert!(error.to_string().contains("angles[1]"), "{error}");
         let error =
             gradient_many(&mechanisms, &[0.0, 1.0], PathLoss::Weighted(&[1.0])).unwrap_err();
@@ -348,7 +384,7 @@ mod tests {
             "{error}"
         );
         let many = vec![fourbar(0.0); 1 << 16];
-        let error = simulate_many(&many, &vec![0.0; 1 << 14]).unwrap_err();
+        let error = simulate_many(&many, &vec![0.0; 1 << 14], Joints::All).unwrap_err();
         assert!(error.to_string().contains("in parts"), "{error}");
     }
 }

@@ -208,17 +208,32 @@ pub fn score_of(solution: &Solution, normalised: bool) -> (f64, f64) {
     }
 }
 
-/// Summary of one sweep (one joint limit) over the suite.
+/// Summary of one sweep (one joint limit) over the suite. With no curve solved the means,
+/// deviations and median are NaN, written as `null` in the JSON form (no value, on purpose).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SweepSummary {
     pub max_joints: Option<usize>,
     pub curves: usize,
+    #[serde(serialize_with = "none_if_nan")]
     pub mean_cd: f64,
+    #[serde(serialize_with = "none_if_nan")]
     pub sd_cd: f64,
+    #[serde(serialize_with = "none_if_nan")]
     pub mean_od: f64,
+    #[serde(serialize_with = "none_if_nan")]
     pub sd_od: f64,
+    #[serde(serialize_with = "none_if_nan")]
     pub median_seconds: f64,
     pub failed: usize,
+}
+
+/// An undefined statistic (NaN) as `null`; any other value as a number.
+fn none_if_nan<S: serde::Serializer>(value: &f64, serializer: S) -> Result<S::Ok, S::Error> {
+    if value.is_nan() {
+        serializer.serialize_none()
+    } else {
+        serializer.serialize_f64(*value)
+    }
 }
 
 /// One curve's JSON line (`eval --json`).

@@ -16,7 +16,8 @@
 //!   compare curves), [`making`] (layers and build files), [`animation`], [`training`],
 //!   [`batch`] (many mechanisms at once, and gradients of losses on their paths);
 //! - [`Progress`]: the events long work emits; callers draw them (bars, streams, tqdm);
-//! - [`write_atomic`]: the one atomic file writer.
+//! - [`write_atomic`]: the one atomic file writer; [`to_json_text`]: the one JSON writer of
+//!   results, which refuses a NaN or infinite number instead of writing it as `null`.
 //!
 //! Cancellation is an `&AtomicBool` everywhere: set it and work stops at the next check
 //! with an error, leaving no partial output.
@@ -28,6 +29,7 @@ pub mod curves;
 mod design;
 pub mod eval;
 mod fs;
+pub mod json;
 pub mod making;
 pub mod motion;
 pub mod outputs;
@@ -41,5 +43,6 @@ pub use design::{
     Design, DesignOptions, JSON_SCHEMA, LayerInfo, SolutionJson, design, first_buildable,
 };
 pub use fs::write_atomic;
+pub use json::to_json_text;
 pub use progress::{CandidatePreview, Progress};
 pub use target::{TargetFile, TargetSpec, read_target};

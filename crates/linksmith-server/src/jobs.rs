@@ -455,7 +455,7 @@ impl Jobs {
                     )
                 }));
                 match outcome {
-                    Ok(Ok(design)) => match serde_json::to_string(&design.to_json()) {
+                    Ok(Ok(design)) => match linksmith_app::to_json_text(&design.to_json()) {
                         Ok(json) => {
                             let files = Files::new(
                                 &design,
