@@ -23,16 +23,7 @@ impl DirLock {
     /// Waits for and takes the exclusive lock of `dir`. `waiting` is called once if another
     /// process holds it.
     pub fn acquire(dir: &Path, waiting: &dyn Fn(&Path)) -> Result<Self> {
-        let path = lock_path(dir);
-        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-        }
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(|e| Error::io(&path, e))?;
+        let (file, path) = open_lock_file(dir)?;
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
@@ -47,16 +38,7 @@ impl DirLock {
     /// Takes the lock of `dir` if nobody holds it; `None` if another process (or another
     /// handle in this one) does.
     pub fn try_acquire(dir: &Path) -> Result<Option<Self>> {
-        let path = lock_path(dir);
-        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-        }
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(|e| Error::io(&path, e))?;
+        let (file, path) = open_lock_file(dir)?;
         match file.try_lock() {
             Ok(()) => Ok(Some(Self { _file: file, path })),
             Err(std::fs::TryLockError::WouldBlock) => Ok(None),
@@ -68,6 +50,21 @@ impl DirLock {
     pub fn path(&self) -> &Path {
         &self.path
     }
+}
+
+/// Opens (creating it and its parent if needed) the lock file of `dir`.
+fn open_lock_file(dir: &Path) -> Result<(File, PathBuf)> {
+    let path = lock_path(dir);
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| Error::io(&path, e))?;
+    Ok((file, path))
 }
 
 /// `<dir>.lock`, beside `dir`.
