@@ -119,9 +119,10 @@ def test_the_gil_is_released_while_it_works(atlas):
     stop.set()
     thread.join()
     during = [t for t in ticks if started < t < ended]
-    # A thread blocked on the GIL for the whole run would tick a handful of times at most.
+    # A thread blocked on the GIL for the whole run would tick once or twice; one that only
+    # competes for the CPU with the synthesis still ticks a good share of its 200 per second.
     assert ended - started > 0.5
-    assert len(during) > 0.3 * (ended - started) / 0.005, (len(during), ended - started)
+    assert len(during) > 0.1 * (ended - started) / 0.005, (len(during), ended - started)
 
 
 def test_ctrl_c_raises_keyboard_interrupt_and_leaves_no_files(atlas_dir, tmp_path):
