@@ -39,7 +39,8 @@ pub fn layers(
 
 /// Layers the mechanism and writes its build files into `out_dir` (cutting sheets, bill
 /// of materials, assembly drawing, 3-D view), each atomically; returns the written paths.
-/// Raises when a part cannot be made (holes, walls) or the layering fails its replay check.
+/// Raises when a part cannot be made (holes, walls), or (after writing, as `linksmith
+/// build` does) when the layering fails its replay check.
 #[pyfunction]
 #[pyo3(signature = (mechanism, out_dir, mm_per_unit = None, hole_mm = 4.0, bar_width_mm = 10.0, min_wall_mm = None, max_layers = None))]
 #[allow(clippy::too_many_arguments)]
@@ -66,12 +67,9 @@ pub fn build(
     py.detach(|| {
         let build =
             linksmith_app::making::build_mechanism(mechanism, &layer, &fabrication, &|_| {})?;
-        anyhow::ensure!(
-            build.layers.violations.is_empty(),
-            "the layering failed the replay check: {}",
-            build.layers.violations.join("; ")
-        );
-        build.write_to(&out_dir)
+        let written = build.write_to(&out_dir)?;
+        build.replay_check()?;
+        anyhow::Ok(written)
     })
     .map_err(value_error)
 }

@@ -3,8 +3,8 @@
 
 use linksmith_mech::Mechanism;
 use linksmith_mech::links::LinksArrays;
-use ndarray::{Array1, Array2, Array3, Axis};
-use numpy::{AllowTypeChange, PyArray2, PyArrayLikeDyn, PyReadonlyArrayDyn, ToPyArray};
+use ndarray::{Array2, ArrayD, Axis, IxDyn};
+use numpy::{AllowTypeChange, PyArray2, PyArrayLikeDyn, ToPyArray};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
@@ -52,12 +52,6 @@ pub(crate) fn mechanisms_of(value: &Bound<'_, PyAny>) -> PyResult<Vec<Mechanism>
     Ok(out)
 }
 
-/// An array of integers, floats or bools as f64 values with its shape.
-fn numbers(array: &PyReadonlyArrayDyn<'_, f64>) -> (Vec<usize>, Vec<f64>) {
-    let view = array.as_array();
-    (view.shape().to_vec(), view.iter().copied().collect())
-}
-
 #[pymethods]
 impl PyMechanism {
     /// Reads the mechanism JSON form (`positions`, `ground`, `edges`, `crank`, `target`,
@@ -92,73 +86,33 @@ impl PyMechanism {
         node_types: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
         joint_counts: Option<Vec<i64>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (a_shape, a_values) = numbers(&a);
-        let (x_shape, x_values) = numbers(&x0);
-        let (t_shape, t_values) = numbers(&node_types);
-        let single = a_shape.len() == 2;
-        let (count, width) = match a_shape.as_slice() {
-            [n, m] if n == m => (1, *n),
-            [b, n, m] if n == m => (*b, *n),
-            _ => {
-                return Err(value_error(anyhow::anyhow!(
-                    "A must have the shape [n, n] or [N, n, n], got {a_shape:?}"
-                )));
+        // One mechanism (2-D `A`) is a batch of one to the library.
+        let single = a.as_array().ndim() == 2;
+        let batch = |array: &PyArrayLikeDyn<'py, f64, AllowTypeChange>| {
+            let owned = array.as_array().to_owned();
+            if single {
+                owned.insert_axis(Axis(0))
+            } else {
+                owned
             }
         };
-        let want_x = if single {
-            vec![width, 2]
-        } else {
-            vec![count, width, 2]
-        };
-        let want_t = if single {
-            vec![width]
-        } else {
-            vec![count, width]
-        };
-        if x_shape != want_x || t_shape != want_t {
-            return Err(value_error(anyhow::anyhow!(
-                "x0 must have the shape {want_x:?} and node_types {want_t:?} for A of shape \
-                 {a_shape:?}, got {x_shape:?} and {t_shape:?}"
-            )));
-        }
-        let adjacency = Array3::from_shape_vec(
-            (count, width, width),
-            a_values.iter().map(|&v| u8::from(v != 0.0)).collect(),
+        let counts = joint_counts
+            .map(|counts| {
+                ArrayD::from_shape_vec(
+                    IxDyn(&[counts.len()]),
+                    counts.iter().map(|&n| n as f64).collect(),
+                )
+            })
+            .transpose()
+            .map_err(value_error)?;
+        let arrays = LinksArrays::from_arrays(
+            batch(&a),
+            batch(&x0),
+            batch(&node_types),
+            counts,
+            "LINKS arrays",
         )
         .map_err(value_error)?;
-        let positions = Array3::from_shape_vec((count, width, 2), x_values).map_err(value_error)?;
-        let types = Array2::from_shape_vec(
-            (count, width),
-            t_values.iter().map(|&v| u8::from(v == 1.0)).collect(),
-        )
-        .map_err(value_error)?;
-        let counts: Vec<i32> = match joint_counts {
-            Some(counts) => {
-                if counts.len() != count {
-                    return Err(value_error(anyhow::anyhow!(
-                        "joint_counts has {} entries for {count} mechanisms",
-                        counts.len()
-                    )));
-                }
-                counts
-                    .iter()
-                    .map(|&n| i32::try_from(n).unwrap_or(-1))
-                    .collect()
-            }
-            // Without counts: up to the last joint with a link.
-            None => (0..count)
-                .map(|b| {
-                    let linked = |j: usize| adjacency.index_axis(Axis(0), b).row(j).sum() > 0;
-                    (0..width).rev().find(|&j| linked(j)).map_or(0, |j| j + 1) as i32
-                })
-                .collect(),
-        };
-        let arrays = LinksArrays {
-            adjacency,
-            positions,
-            node_types: types,
-            joint_counts: Array1::from(counts),
-        };
         let mechanisms = arrays.mechanisms("LINKS arrays").map_err(value_error)?;
         if single {
             let one = mechanisms.into_iter().next().expect("one mechanism");

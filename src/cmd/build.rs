@@ -85,9 +85,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for path in &written {
         outln!("{}", path.display())?;
     }
-    anyhow::ensure!(
-        build.layers.violations.is_empty(),
-        "the layering failed the replay check"
-    );
-    Ok(())
+    build.replay_check()
 }

@@ -134,6 +134,17 @@ impl Build {
             .collect()
     }
 
+    /// An error unless the independent replay of the motion found the layering valid
+    /// (callers write the files first, so that a failed layering can be looked at).
+    pub fn replay_check(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            self.layers.violations.is_empty(),
+            "the layering failed the replay check: {}",
+            self.layers.violations.join("; ")
+        );
+        Ok(())
+    }
+
     /// One line: layers, plates and bars, optimality, the replay check.
     pub fn summary(&self) -> String {
         let layering = &self.layers.layering;

@@ -212,6 +212,20 @@ impl LinksArrays {
         )
     }
 
+    /// Mechanisms from in-memory arrays of any numeric type (as f64): adjacency
+    /// `[N, n, n]`, positions `[N, n, 2]`, node types `[N, n]` (or `[N, n, 1]`; nonzero =
+    /// ground) and optional joint counts `[N]` (without them each count ends at the last
+    /// linked joint). `name` is what errors call the source.
+    pub fn from_arrays(
+        adjacency: ArrayD<f64>,
+        positions: ArrayD<f64>,
+        node_types: ArrayD<f64>,
+        joint_counts: Option<ArrayD<f64>>,
+        name: &str,
+    ) -> Result<Self> {
+        Self::assemble(adjacency, positions, node_types, joint_counts, name)
+    }
+
     fn assemble(
         adjacency: ArrayD<f64>,
         positions: ArrayD<f64>,
