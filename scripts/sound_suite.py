@@ -15,6 +15,7 @@ import os
 import statistics
 import subprocess
 import sys
+import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -42,6 +43,11 @@ def suite_curves(name, out):
     return curves
 
 
+def quantile(values, q):
+    """The q-quantile by linear interpolation between order statistics (numpy's default)."""
+    return float(np.quantile(np.asarray(values, dtype=float), q))
+
+
 def sound(solution, target):
     """(turns at 100k angles, min transmission at 4000 angles, extent) by lsref's own code."""
     m = solution["mechanism"]
@@ -64,6 +70,8 @@ def main():
     parser.add_argument("--out", required=True)
     parser.add_argument("--bin", default=os.path.join(ROOT, "target", "release", "linksmith"))
     parser.add_argument("--only", default=None, help="comma-separated curve names to run (default: all)")
+    parser.add_argument("--best-only", action="store_true",
+                        help="re-check only each curve's best solution (faster; the summary's soundness covers only those)")
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     rows = []
@@ -74,7 +82,9 @@ def main():
         out_json = os.path.join(args.out, f"{name}.json")
         cmd = [args.bin, "synth", "--target", path, "--json", "--out", os.path.join(args.out, name),
                "--closed" if closed else "--open"] + extra
+        started = time.monotonic()
         run = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wall = time.monotonic() - started
         if run.returncode != 0:
             print(f"{name}: synth failed: {run.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
             rows.append({"curve": name, "failed": True})
@@ -84,6 +94,8 @@ def main():
         target = lsref._load_curve(path)
         entries = []
         for kind, sols in (("solution", result["solutions"]), ("front", result.get("front", []))):
+            if args.best_only:
+                sols = sols[:1] if kind == "solution" else []
             for sol in sols:
                 check = lsref.verify_solution(target, sol, closed)
                 turns, trans, extent = sound(sol, target)
@@ -98,7 +110,7 @@ def main():
         small = [e for e in entries if e["joints"] <= 7 and e["od"] is not None]
         row = {
             "curve": name, "cd": best["cd"], "od": best["od"], "joints": best["joints"],
-            "seconds": result["timings"]["total_s"],
+            "seconds": result["timings"]["total_s"], "wall_seconds": wall,
             "all_turn": all(e["turns"] for e in entries),
             "worst_transmission": min(e["min_transmission"] for e in entries),
             "worst_extent": max(e["extent"] for e in entries),
@@ -115,6 +127,8 @@ def main():
         "mean_cd": statistics.mean(r["cd"] for r in ok) if ok else None,
         "mean_od": statistics.mean(r["od"] for r in ok) if ok else None,
         "median_seconds": statistics.median(r["seconds"] for r in ok) if ok else None,
+        "p90_seconds": quantile([r["seconds"] for r in ok], 0.9) if ok else None,
+        "median_wall_seconds": statistics.median(r["wall_seconds"] for r in ok) if ok else None,
         "entries": sum(r["entries"] for r in ok),
         "all_turn_100k": all(r["all_turn"] for r in ok),
         "worst_transmission_deg": min(r["worst_transmission"] for r in ok) if ok else None,

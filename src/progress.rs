@@ -49,6 +49,24 @@ impl Bars {
             }
             // Pictures for a live view; a terminal bar has no room for them.
             Progress::Candidates { .. } => {}
+            Progress::Best {
+                elapsed_s,
+                solution,
+                ..
+            } => {
+                let line = format!(
+                    "best so far at {elapsed_s:.1} s: CD {}, OD {} ({} joints, {:.1} deg transmission, {:.2}x extent)",
+                    linksmith_viz::significant(solution.cd),
+                    linksmith_viz::significant(solution.od),
+                    solution.joints,
+                    solution.min_transmission_deg,
+                    solution.extent_ratio,
+                );
+                match current.as_ref() {
+                    Some(bar) => bar.suspend(|| eprintln!("{line}")),
+                    None => eprintln!("{line}"),
+                }
+            }
             Progress::Note(message) => match current.as_ref() {
                 Some(bar) => bar.suspend(|| eprintln!("note: {message}")),
                 None => eprintln!("note: {message}"),

@@ -292,6 +292,47 @@ fn synth_takes_one_max_joints() {
     assert!(String::from_utf8_lossy(&output.stderr).contains("--max-joints"));
 }
 
+/// Every preset runs, a time limit is carried into the options, the anytime results are
+/// lines on stderr (stdout stays one JSON object), and a bad limit names its flag.
+#[test]
+fn synth_presets_time_limit_and_anytime_lines() {
+    for preset in ["fast", "default", "thorough", "reference"] {
+        let out = scratch().join(format!("preset-{preset}"));
+        let output = run_ok(&mut synth(
+            &example("heart.csv"),
+            &out,
+            &["--json", "--preset", preset, "--time-limit", "60"],
+        ));
+        let json: Value = serde_json::from_slice(&output.stdout).expect("stdout is one JSON");
+        assert_eq!(
+            json["options"]["time_limit_s"].as_f64(),
+            Some(60.0),
+            "{preset}"
+        );
+        assert!(!solutions(&json).is_empty(), "{preset}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        let line = stderr
+            .lines()
+            .find(|l| l.contains("best so far at "))
+            .unwrap_or_else(|| panic!("{preset}: no anytime line in {stderr:?}"));
+        assert!(line.contains("CD ") && line.contains("joints"), "{line}");
+    }
+    for bad in ["0", "-1", "nan", "1e9"] {
+        let out = scratch().join("bad-limit");
+        let flag = format!("--time-limit={bad}");
+        let output = synth(&example("heart.csv"), &out, &[&flag])
+            .output()
+            .unwrap();
+        assert_eq!(output.status.code(), Some(1), "--time-limit {bad}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            stderr.contains("(the flag --time-limit)"),
+            "{bad}: {stderr}"
+        );
+        assert!(stderr.contains("time limit"), "{bad}: {stderr}");
+    }
+}
+
 fn eval(extra: &[&str]) -> Command {
     let mut command = bin();
     command

@@ -83,6 +83,12 @@ class _Bars:
             self._bar.set_postfix({event["name"]: f"{event['value']:.4g}"}, refresh=False)
         elif kind == "note":
             self._tqdm.write(event["message"])
+        elif kind == "best":
+            s = event["solution"]
+            self._tqdm.write(
+                f"best so far at {event['elapsed_s']:.1f} s: CD {s['cd']:.4g}, OD {s['od']:.4g}"
+                f" ({s['joints']} joints)"
+            )
 
     def close(self) -> None:
         if self._bar is not None:
@@ -149,14 +155,18 @@ def synthesize(
     directory, or ``None`` for the default atlas, built once on first use), two stages of
     batch BFGS refinement, and a dense check that every solution turns through its whole
     crank range within the buildability limits. ``closed`` is detected from the ends when
-    ``None``. ``seed`` 0 starts from the retrieved mechanisms as they are; other seeds
-    jitter the starts. ``options`` are the library's option names (see
+    ``None``. ``seed`` 0 starts from the retrieved mechanisms as registration placed them;
+    other seeds move each start by a small random similarity. ``preset`` is ``"default"``
+    (a few seconds), ``"fast"`` (about a second), ``"thorough"`` (about half a minute) or
+    ``"reference"``; ``time_limit_s=S`` stops refinement after S seconds and returns the
+    best verified solutions found. ``options`` are the library's option names (see
     :func:`default_options`), e.g. ``front=True``, ``solutions=5``, ``max_extent=None``.
 
     ``progress``: ``"auto"`` draws tqdm bars when tqdm is installed, ``False`` draws
     nothing, a callable gets each event as a dict (``{"type": "stage", "name": ...,
     "total": ...}``, ``"advance"``, ``"value"``, ``"note"``, ``"candidates"``,
-    ``"verified"``). With ``out``, the solutions' JSON and pictures are written there once
+    ``"verified"``, and ``"best"``: the best verified solution so far, with ``elapsed_s``,
+    ``solution`` (as in ``Solution.to_json()``) and ``traced``). With ``out``, the solutions' JSON and pictures are written there once
     the run is done. Ctrl-C stops the run and raises ``KeyboardInterrupt``.
     """
     overrides = dict(options)

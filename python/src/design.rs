@@ -373,6 +373,13 @@ impl PySolution {
         self.get().extent_ratio
     }
 
+    /// What solutions are ranked by, lower first (floor-free Chamfer plus weighted OD,
+    /// normalised by the target's size).
+    #[getter]
+    fn rank(&self) -> f64 {
+        self.get().rank
+    }
+
     /// The `synth --json` object of this solution.
     fn to_json(&self) -> PyResult<String> {
         let json = self.design.to_json();

@@ -102,6 +102,27 @@ def test_progress_events_and_results(atlas, tmp_path):
     assert linksmith.Mechanism.load(tmp_path / "out" / "solution-1.json") == best.mechanism
 
 
+@pytest.mark.parametrize("preset", ["fast", "thorough"])
+def test_presets_time_limit_and_anytime_results(atlas, preset):
+    events = []
+    options = dict(SMALL)
+    options.pop("keep")
+    design = linksmith.synthesize(
+        ellipse(), atlas=atlas, preset=preset, progress=events.append, time_limit_s=60, **options
+    )
+    assert design.options["time_limit_s"] == 60
+    bests = [e for e in events if e["type"] == "best"]
+    assert bests, [e["type"] for e in events]
+    ranks = [e["solution"]["rank"] for e in bests]
+    assert ranks == sorted(ranks, reverse=True) and len(set(ranks)) == len(ranks)
+    assert design.solutions[0].rank <= ranks[-1]
+    assert all(len(e["traced"]) > 10 and e["elapsed_s"] >= 0 for e in bests)
+    with pytest.raises(ValueError, match="time limit"):
+        linksmith.synthesize(ellipse(), atlas=atlas, progress=False, time_limit_s=0, **SMALL)
+    with pytest.raises(ValueError, match="unknown preset"):
+        linksmith.synthesize(ellipse(), atlas=atlas, progress=False, preset="quick", **SMALL)
+
+
 def test_the_gil_is_released_while_it_works(atlas):
     ticks = []
     stop = threading.Event()

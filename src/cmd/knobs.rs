@@ -13,8 +13,9 @@ use linksmith_synth::SynthesisOptions;
 /// (`SynthesisOptions::preset`).
 #[derive(clap::Args, Clone, Debug)]
 pub struct Knobs {
-    /// `default` (deeper refinement, the benchmark-winning settings) or `reference` (the
-    /// LInK reference's schedule: keep 30, 150 iterations, OD weight 0.25, plain Chamfer).
+    /// How much work: `default` (a few seconds), `fast` (about a second, for previews),
+    /// `thorough` (about half a minute) or `reference` (the LInK reference's schedule: keep
+    /// 30, 150 iterations, OD weight 0.25, plain Chamfer); the flags below override parts.
     #[arg(help_heading = "Effort", long, default_value = "default", value_parser = clap::builder::PossibleValuesParser::new(
         SynthesisOptions::PRESETS.map(|(name, help)| clap::builder::PossibleValue::new(name).help(help))
     ))]
@@ -24,10 +25,11 @@ pub struct Knobs {
     /// runs the suite once per limit.
     #[arg(help_heading = "Constraints", long, action = clap::ArgAction::Append)]
     pub max_joints: Vec<usize>,
-    /// Candidates taken from retrieval [default: 1500].
+    /// Candidates taken from retrieval [default: 1500; fast 600; thorough 4000].
     #[arg(help_heading = "Effort", long)]
     pub retrieve: Option<usize>,
-    /// Candidates kept after re-ranking; all get stage-1 refinement [default: 300].
+    /// Candidates kept after re-ranking; all get stage-1 refinement [default: 300; fast 60;
+    /// thorough 600].
     #[arg(help_heading = "Effort", long)]
     pub rerank: Option<usize>,
     /// BFGS iterations in stage 1 [default: 10].
@@ -36,13 +38,14 @@ pub struct Knobs {
     /// Crank samples in stage 1 [default: 200].
     #[arg(help_heading = "Effort", long)]
     pub stage1_steps: Option<usize>,
-    /// Candidates kept for stage 2 [default: 60; reference 30].
+    /// Candidates kept for stage 2 [default: 30; fast 6; thorough 150].
     #[arg(help_heading = "Effort", long)]
     pub keep: Option<usize>,
-    /// BFGS iterations in stage 2 [default: 500; reference 150].
+    /// BFGS iterations in stage 2 [default: 1000; fast 500; thorough 2000; reference 150].
     #[arg(help_heading = "Effort", long)]
     pub stage2_iterations: Option<usize>,
-    /// Crank samples in stage 2; the final check always uses 2000 [default: 2000].
+    /// Crank samples in stage 2; the final check always uses 2000 [default: 1000; fast 300;
+    /// reference 2000].
     #[arg(help_heading = "Effort", long)]
     pub stage2_steps: Option<usize>,
     /// Weight of the ordered distance in the objective [default: 5; reference 0.25].
@@ -66,8 +69,9 @@ pub struct Knobs {
     /// on first use for the default atlas; `linksmith index` builds one for another atlas).
     #[arg(help_heading = "Atlas and retrieval", long)]
     pub index: Option<PathBuf>,
-    /// 0: start from the retrieved mechanisms as they are; other values jitter the starts
-    /// (deterministically), to explore other local optima.
+    /// 0: start from the retrieved mechanisms as registration placed them; other values move
+    /// each start by a small random rotation, scaling and shift (deterministically), which
+    /// keeps its traced shape, to explore nearby local optima.
     #[arg(help_heading = "Effort", long, default_value_t = 0)]
     pub seed: u64,
     /// Smallest transmission angle in degrees (0..60) that any dyad may reach anywhere in the
@@ -97,6 +101,11 @@ pub struct Knobs {
     /// count (best four-bar, six-bar, ...), from the same run.
     #[arg(help_heading = "Constraints", long)]
     pub front: bool,
+    /// Stop refining S seconds after the run starts and return the best verified solutions
+    /// found so far (the final check still runs). With a limit, results depend on the
+    /// machine's speed.
+    #[arg(help_heading = "Effort", long, value_name = "S")]
+    pub time_limit: Option<f64>,
 }
 
 /// `x0,y0,x1,y1` as four numbers.
@@ -151,6 +160,7 @@ impl Knobs {
             ground_box: self.ground_box,
             min_link: self.min_link,
             front: self.front,
+            time_limit_s: self.time_limit,
             ..base
         }
     }

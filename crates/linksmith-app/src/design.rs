@@ -204,6 +204,18 @@ pub fn design(
                 value: best,
             },
             Event::Verified { checked, verified } => Progress::Verified { checked, verified },
+            Event::Best {
+                solution,
+                elapsed_s,
+            } => {
+                let mut json = SolutionJson::new(&solution, None, None);
+                json.history.clear();
+                Progress::Best {
+                    elapsed_s,
+                    traced: crate::motion::traced_path(&solution.mechanism, 400),
+                    solution: Box::new(json),
+                }
+            }
         })
     };
     let mut result = synthesize(target, atlas, retriever, &run_options, &on_event, cancel)?;
@@ -314,7 +326,7 @@ pub fn first_buildable(
 }
 
 /// One solution in the JSON form.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SolutionJson {
     /// The mechanism JSON (positions, ground, edges, crank, target, crank_angle_range, ...).
     pub mechanism: serde_json::Value,
@@ -333,6 +345,8 @@ pub struct SolutionJson {
     pub extent_ratio: f64,
     /// Shortest link, in the target's units.
     pub min_link_length: f64,
+    /// The ranking key, lower first (floor-free Chamfer plus weighted OD, normalised).
+    pub rank: f64,
     /// What it is, for front entries ("four-bar", "six-bar", ...).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub class: Option<String>,
@@ -359,6 +373,7 @@ impl SolutionJson {
             min_transmission_deg: s.min_transmission_deg,
             extent_ratio: s.extent_ratio,
             min_link_length: s.min_link_length,
+            rank: s.rank,
             class,
             layers: layers.map(|i| i.layering.layers),
             layering_verified: layers.map(|i| i.verified),

@@ -29,6 +29,15 @@ pub enum Progress {
     /// Synthesis: the final check is over; `verified` of the `checked` refined candidates
     /// passed it.
     Verified { checked: usize, verified: usize },
+    /// Synthesis: a better verified solution than any sent before, while refinement goes
+    /// on (the run returns it or a better one): `elapsed_s` since the run started, the
+    /// solution in its JSON form (without its objective history) and its traced path in the
+    /// target's units.
+    Best {
+        elapsed_s: f64,
+        solution: Box<crate::design::SolutionJson>,
+        traced: Vec<[f64; 2]>,
+    },
 }
 
 /// A retrieved candidate as a live view shows it.
@@ -70,6 +79,11 @@ enum Tagged<'a> {
         checked: usize,
         verified: usize,
     },
+    Best {
+        elapsed_s: f64,
+        solution: &'a crate::design::SolutionJson,
+        traced: &'a [[f64; 2]],
+    },
 }
 
 impl Serialize for Progress {
@@ -91,6 +105,15 @@ impl Serialize for Progress {
             Progress::Verified { checked, verified } => Tagged::Verified {
                 checked: *checked,
                 verified: *verified,
+            },
+            Progress::Best {
+                elapsed_s,
+                solution,
+                traced,
+            } => Tagged::Best {
+                elapsed_s: *elapsed_s,
+                solution,
+                traced,
             },
         }
         .serialize(serializer)

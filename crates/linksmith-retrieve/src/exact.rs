@@ -24,16 +24,22 @@ impl Default for ExactRetriever {
     }
 }
 
+/// Most harmonics the lower bound may use.
+const MAX_HARMONICS: usize = 32;
+
 /// Subsamples a closed curve to `n` points by arc-length-free index interpolation (atlas
 /// curves are already equidistant), then centres it and scales it to unit RMS radius.
 fn coarse(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [Complex64]) {
-    for (i, slot) in out.iter_mut().enumerate().take(n) {
-        let position = i as f64 * len as f64 / n as f64;
-        let k = position.floor() as usize;
-        let w = position - k as f64;
-        let a = points(k % len);
-        let b = points((k + 1) % len);
-        *slot = Complex64::new(a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]));
+    if len.is_multiple_of(n) {
+        // Every (len / n)-th point: the same values as the interpolation below (at weight
+        // 0), without its floor per point, which this scan of the whole atlas feels.
+        let stride = len / n;
+        for (i, slot) in out.iter_mut().enumerate().take(n) {
+            let a = points(i * stride);
+            *slot = Complex64::new(a[0], a[1]);
+        }
+    } else {
+        interpolate(&points, len, n, out);
     }
     let mean: Complex64 = out.iter().sum::<Complex64>() / n as f64;
     let mut energy = 0.0;
@@ -46,6 +52,17 @@ fn coarse(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [C
         for z in out.iter_mut() {
             *z /= scale;
         }
+    }
+}
+
+fn interpolate(points: &impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [Complex64]) {
+    for (i, slot) in out.iter_mut().enumerate().take(n) {
+        let position = i as f64 * len as f64 / n as f64;
+        let k = position.floor() as usize;
+        let w = position - k as f64;
+        let a = points(k % len);
+        let b = points((k + 1) % len);
+        *slot = Complex64::new(a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]));
     }
 }
 
@@ -120,13 +137,22 @@ impl ExactRetriever {
     fn lower_bound(&self, spectrum: &[Complex64], query: &QuerySpectra) -> f64 {
         let n = self.resolution as isize;
         let h = self.harmonics as isize;
+        // This runs once per atlas curve: each magnitude is taken once, for both directions,
+        // by a plain square root (`norm` is `hypot`, several times slower).
+        let mut magnitudes = [0.0; 2 * MAX_HARMONICS + 1];
+        let magnitudes = &mut magnitudes[..(2 * h + 1) as usize];
+        let mut cc = 0.0;
+        for (slot, k) in magnitudes.iter_mut().zip(-h..=h) {
+            let power = spectrum[k.rem_euclid(n) as usize].norm_sqr();
+            *slot = power.sqrt();
+            cc += power;
+        }
         let mut best = f64::INFINITY;
         for flip in [false, true] {
-            let (mut cc, mut cq, mut qq) = (0.0, 0.0, 0.0);
-            for k in -h..=h {
-                let c = spectrum[k.rem_euclid(n) as usize].norm();
+            let (mut cq, mut qq) = (0.0, 0.0);
+            for (index, &c) in magnitudes.iter().enumerate() {
+                let k = index as isize - h;
                 let q = query.magnitudes[(if flip { -k } else { k } + h) as usize];
-                cc += c * c;
                 cq += c * q;
                 qq += q * q;
             }
@@ -184,6 +210,12 @@ impl Retriever for ExactRetriever {
     fn retrieve(&self, atlas: &Atlas, query: &Query, count: usize) -> Result<Vec<Candidate>> {
         if query.curve.len() < 3 {
             return Err(Error::Query("the query has fewer than 3 points".into()));
+        }
+        if self.harmonics > MAX_HARMONICS {
+            return Err(Error::Query(format!(
+                "at most {MAX_HARMONICS} harmonics, got {}",
+                self.harmonics
+            )));
         }
         if self.resolution < 2 * self.harmonics + 1 {
             return Err(Error::Query(format!(

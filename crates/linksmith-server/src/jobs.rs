@@ -443,13 +443,24 @@ impl Jobs {
                 }
                 job.notify();
                 let progress = |event: Progress| job.push_progress(&event);
+                // Refinement stops at 80 % of the job's time limit, so that a long job returns
+                // its best verified solutions instead of being cancelled with nothing.
+                let mut options = request.options.clone();
+                let budget = (0.8 * self.config.job_time_limit.as_secs_f64())
+                    .min(linksmith_synth::MAX_TIME_LIMIT_S);
+                options.synthesis.time_limit_s = Some(
+                    options
+                        .synthesis
+                        .time_limit_s
+                        .map_or(budget, |asked| asked.min(budget)),
+                );
                 // A panic is a bug, but one bad job must not take the server down with it.
                 let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
                     linksmith_app::design(
                         &request.target,
                         &self.atlas,
                         &self.retrievers,
-                        &request.options,
+                        &options,
                         &progress,
                         &job.cancel,
                     )

@@ -75,6 +75,13 @@ fn a_job_streams_its_progress_and_serves_its_files() {
             .any(|e| e["type"] == "value" && e["name"] == "best objective")
     );
     assert!(events.iter().any(|e| e["type"] == "verified"));
+    // The anytime results: verified solutions with their traced paths, while refining.
+    let best = events
+        .iter()
+        .find(|e| e["type"] == "best")
+        .expect("a best event");
+    assert!(best["solution"]["cd"].as_f64().unwrap() > 0.0);
+    assert!(best["traced"].as_array().unwrap().len() > 10);
 
     // A late watcher gets the same events from the start; a reconnecting one only the rest.
     let replay = EventStream::open(server.addr, &format!("/api/jobs/{id}/events")).collect();
@@ -100,6 +107,8 @@ fn a_job_streams_its_progress_and_serves_its_files() {
         result["options"]["stage2_iterations"], 20,
         "the tiny preset"
     );
+    // Refinement stops at 80 % of the job time limit (300 s by default).
+    assert_eq!(result["options"]["time_limit_s"], 240.0);
     let files: Vec<&str> = status["files"]
         .as_array()
         .unwrap()

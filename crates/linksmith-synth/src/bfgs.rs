@@ -92,13 +92,15 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Runs up to `iterations` BFGS iterations on one candidate.
+/// Runs up to `iterations` BFGS iterations on one candidate, stopping early (still
+/// `Running`) once `deadline` has passed.
 pub fn run(
     problem: &Problem<'_>,
     state: &mut State,
     iterations: usize,
     options: &BfgsOptions,
     scratch: &mut Scratch,
+    deadline: Option<std::time::Instant>,
 ) {
     let m = problem.dimension();
     assert_eq!(state.x.len(), m);
@@ -126,7 +128,9 @@ pub fn run(
     let mut best_trial = vec![0.0; m];
     let mut best_trial_gradient = vec![0.0; m];
     for _ in 0..iterations {
-        if state.status != Status::Running {
+        if state.status != Status::Running
+            || deadline.is_some_and(|d| std::time::Instant::now() >= d)
+        {
             break;
         }
         let g_max = state.gradient.iter().fold(0.0_f64, |a, g| a.max(g.abs()));

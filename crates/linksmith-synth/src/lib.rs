@@ -22,7 +22,8 @@ mod target;
 
 pub use error::{Error, Result};
 pub use pipeline::{
-    CandidateView, DEFAULT_MAX_EXTENT, DEFAULT_MIN_TRANSMISSION_DEG, Event, Rejections, Solution,
-    StageCounts, SynthesisOptions, SynthesisResult, Timings, class_name, synthesize,
+    CandidateView, DEFAULT_MAX_EXTENT, DEFAULT_MIN_TRANSMISSION_DEG, Event, MAX_TIME_LIMIT_S,
+    Rejections, Solution, StageCounts, SynthesisOptions, SynthesisResult, Timings, class_name,
+    synthesize,
 };
 pub use target::{TARGET_POINTS, Target};

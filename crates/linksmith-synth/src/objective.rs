@@ -376,7 +376,10 @@ impl ArcResampler {
         self.cumulative.push(0.0);
         for k in 0..segments {
             let (a, b) = (path[k], path[(k + 1) % t]);
-            let l = (b[0] - a[0]).hypot(b[1] - a[1]);
+            // Not `hypot`: its overflow care costs a tenth of an evaluation here, and the
+            // coordinates are finite and far from overflow (the simulation checked them).
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = (dx * dx + dy * dy).sqrt();
             self.lengths.push(l);
             self.cumulative.push(self.cumulative[k] + l);
         }
@@ -478,17 +481,119 @@ fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
     (tau, dx * dx + dy * dy)
 }
 
+/// Segments per run of the nearest-segment search's boxes (and runs per group).
+const BOX_RUN: usize = 8;
+
+/// Boxes over a polyline's segments for exact nearest-segment queries: one box per run of
+/// [`BOX_RUN`] consecutive segments and one per group of [`BOX_RUN`] runs. A query opens a
+/// box only while it could hold a segment nearer than the best found so far, so it visits a
+/// few boxes and their segments instead of every segment, and still finds the nearest one.
+#[derive(Debug, Default, Clone)]
+struct SegmentBoxes {
+    runs: Vec<[f64; 4]>,
+    groups: Vec<[f64; 4]>,
+    segments: usize,
+}
+
+/// Squared distance from `p` to the box `[x0, y0, x1, y1]` (0 inside).
+#[inline(always)]
+fn box_distance2(p: [f64; 2], b: &[f64; 4]) -> f64 {
+    let dx = (b[0] - p[0]).max(p[0] - b[2]).max(0.0);
+    let dy = (b[1] - p[1]).max(p[1] - b[3]).max(0.0);
+    dx * dx + dy * dy
+}
+
+fn grow(b: &mut [f64; 4], p: [f64; 2]) {
+    b[0] = b[0].min(p[0]);
+    b[1] = b[1].min(p[1]);
+    b[2] = b[2].max(p[0]);
+    b[3] = b[3].max(p[1]);
+}
+
+impl SegmentBoxes {
+    /// The boxes of `curve`'s segments (a closed loop's last segment runs back to the first
+    /// point; a single point counts as one zero-length segment).
+    fn new(curve: &[[f64; 2]], closed: bool) -> Self {
+        let n = curve.len();
+        let segments = if closed { n } else { n.saturating_sub(1) }.max(1);
+        let empty = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let runs: Vec<[f64; 4]> = (0..segments.div_ceil(BOX_RUN))
+            .map(|r| {
+                let mut b = empty;
+                for k in r * BOX_RUN..((r + 1) * BOX_RUN).min(segments) {
+                    grow(&mut b, curve[k % n]);
+                    grow(&mut b, curve[(k + 1) % n]);
+                }
+                b
+            })
+            .collect();
+        let groups = runs
+            .chunks(BOX_RUN)
+            .map(|chunk| {
+                chunk.iter().fold(empty, |mut b, r| {
+                    grow(&mut b, [r[0], r[1]]);
+                    grow(&mut b, [r[2], r[3]]);
+                    b
+                })
+            })
+            .collect();
+        Self {
+            runs,
+            groups,
+            segments,
+        }
+    }
+
+    /// The nearest point of `curve`'s polyline to `p`: (segment start index, fraction along
+    /// it, squared distance). `hint` (a segment likely to be near, such as the previous
+    /// query's) is tested first to tighten the bound; ties keep the earlier find.
+    #[inline]
+    fn nearest(&self, p: [f64; 2], curve: &[[f64; 2]], hint: usize) -> (usize, f64, f64) {
+        let n = curve.len();
+        let segment = |k: usize| nearest_on_segment(p, curve[k % n], curve[(k + 1) % n]);
+        let hint = hint.min(self.segments - 1);
+        let (tau, d2) = segment(hint);
+        let mut best = (hint, tau, d2);
+        for (g, group) in self.groups.iter().enumerate() {
+            if box_distance2(p, group) >= best.2 {
+                continue;
+            }
+            let first_run = g * BOX_RUN;
+            for (r, run) in self.runs[first_run..(first_run + BOX_RUN).min(self.runs.len())]
+                .iter()
+                .enumerate()
+            {
+                if box_distance2(p, run) >= best.2 {
+                    continue;
+                }
+                let first = (first_run + r) * BOX_RUN;
+                for k in first..(first + BOX_RUN).min(self.segments) {
+                    let (tau, d2) = segment(k);
+                    if d2 < best.2 {
+                        best = (k, tau, d2);
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
 /// Symmetric point-to-polyline Chamfer distance between two densely sampled curves: the
 /// mean over every `stride`-th point of `a` of its distance to `b`'s polyline, plus the same
 /// from `b` to `a` (closed loops when `closed`). Each distance `d` counts as
 /// `sqrt(d^2 + smoothing^2) - smoothing`. Adds the gradient with respect to `b` to
 /// `gradient_b`.
 ///
-/// The nearest segment is found on the coarse polyline through every `stride`-th point,
-/// then refined among the dense segments of the coarse segment and its two neighbours: the
-/// dense polyline's chord error is `stride^2` times smaller than the coarse one's, which
-/// would otherwise leave a floor (about `kappa h^2 / 8` for spacing `h`) that hides the last
-/// stages of refinement.
+/// Distances are to the nearest segment of the dense polyline (found exactly through
+/// [`SegmentBoxes`]): the dense polyline's chord error is `stride^2` times smaller than that
+/// of the polyline through the compared points, which would otherwise leave a floor (about
+/// `kappa h^2 / 8` for spacing `h`) that hides the last stages of refinement.
 pub fn polyline_chamfer(
     a: &[[f64; 2]],
     b: &[[f64; 2]],
@@ -497,6 +602,9 @@ pub fn polyline_chamfer(
     smoothing: f64,
     mut gradient_b: Option<&mut [[f64; 2]]>,
 ) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return 0.0;
+    }
     let stride = stride.max(1);
     let e2 = smoothing * smoothing;
     // Value and d(value)/d(d) / d of one distance, from its square.
@@ -509,55 +617,22 @@ pub fn polyline_chamfer(
             (d, if d > 0.0 { 1.0 / d } else { 0.0 })
         }
     };
-    // Nearest point of `curve`'s dense polyline to `p`: (segment start index, fraction, d^2).
-    let nearest = |p: [f64; 2], curve: &[[f64; 2]]| -> (usize, f64, f64) {
-        let n = curve.len();
-        let dense_segments = if closed { n } else { n.saturating_sub(1) };
-        let coarse_points = n.div_ceil(stride);
-        let coarse_segments = if closed {
-            coarse_points
-        } else {
-            coarse_points.saturating_sub(1)
-        };
-        let mut coarse = (0usize, f64::INFINITY);
-        for k in 0..coarse_segments.max(1) {
-            let from = (k * stride) % n;
-            let to = ((k + 1) * stride).min(if closed { usize::MAX } else { n - 1 }) % n;
-            let (_, d2) = nearest_on_segment(p, curve[from], curve[to]);
-            if d2 < coarse.1 {
-                coarse = (k, d2);
-            }
-        }
-        let mut best = (0usize, 0.0, f64::INFINITY);
-        let first = coarse.0 as isize - 1;
-        for c in first..first + 3 {
-            let c = if closed {
-                c.rem_euclid(coarse_segments.max(1) as isize) as usize
-            } else if c < 0 || c as usize >= coarse_segments.max(1) {
-                continue;
-            } else {
-                c as usize
-            };
-            for k in c * stride..((c + 1) * stride).min(dense_segments.max(1)) {
-                let (tau, d2) = nearest_on_segment(p, curve[k], curve[(k + 1) % n]);
-                if d2 < best.2 {
-                    best = (k, tau, d2);
-                }
-            }
-        }
-        best
-    };
     let count = |n: usize| n.div_ceil(stride) as f64;
     let (na, nb) = (count(a.len()), count(b.len()));
+    let (boxes_a, boxes_b) = (SegmentBoxes::new(a, closed), SegmentBoxes::new(b, closed));
     let mut sum_a = 0.0;
+    // Consecutive points of a curve have nearby nearest segments: each query starts from
+    // the previous one's.
+    let mut hint = 0;
     for &p in a.iter().step_by(stride) {
-        let (k, tau, d2) = nearest(p, b);
+        let (k, tau, d2) = boxes_b.nearest(p, b, hint);
+        hint = k;
         let (value, slope) = term(d2);
         sum_a += value;
         if let Some(gradient) = gradient_b.as_deref_mut()
             && slope > 0.0
         {
-            let (i, j) = (k, (k + 1) % b.len());
+            let (i, j) = (k % b.len(), (k + 1) % b.len());
             let x = [
                 b[i][0] + tau * (b[j][0] - b[i][0]),
                 b[i][1] + tau * (b[j][1] - b[i][1]),
@@ -570,15 +645,17 @@ pub fn polyline_chamfer(
         }
     }
     let mut sum_b = 0.0;
+    let mut hint = 0;
     for index in (0..b.len()).step_by(stride) {
         let p = b[index];
-        let (k, tau, d2) = nearest(p, a);
+        let (k, tau, d2) = boxes_a.nearest(p, a, hint);
+        hint = k;
         let (value, slope) = term(d2);
         sum_b += value;
         if let Some(gradient) = gradient_b.as_deref_mut()
             && slope > 0.0
         {
-            let (i, j) = (k, (k + 1) % a.len());
+            let (i, j) = (k % a.len(), (k + 1) % a.len());
             let x = [
                 a[i][0] + tau * (a[j][0] - a[i][0]),
                 a[i][1] + tau * (a[j][1] - a[i][1]),
@@ -744,6 +821,72 @@ mod tests {
     fn gradient_matches_finite_differences_open() {
         for seed in 0..4 {
             check_gradient(false, seed);
+        }
+    }
+
+    /// The Chamfer distance with every query tested against every segment.
+    fn brute_force_chamfer(a: &[[f64; 2]], b: &[[f64; 2]], stride: usize, closed: bool) -> f64 {
+        let to_polyline = |p: [f64; 2], c: &[[f64; 2]]| -> f64 {
+            let segments = if closed { c.len() } else { c.len() - 1 }.max(1);
+            (0..segments)
+                .map(|k| nearest_on_segment(p, c[k % c.len()], c[(k + 1) % c.len()]).1)
+                .fold(f64::INFINITY, f64::min)
+                .sqrt()
+        };
+        let mean = |from: &[[f64; 2]], to: &[[f64; 2]]| {
+            let picked: Vec<f64> = from
+                .iter()
+                .step_by(stride)
+                .map(|&p| to_polyline(p, to))
+                .collect();
+            picked.iter().sum::<f64>() / picked.len() as f64
+        };
+        mean(a, b) + mean(b, a)
+    }
+
+    #[test]
+    fn polyline_chamfer_finds_the_nearest_of_every_segment() {
+        use rand::Rng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        // Smooth loops, self-crossing figures, a retracing stroke, scattered points, and
+        // sizes that do not fill the last box.
+        let figure = |n: usize, kind: usize, phase: f64| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|i| {
+                    let t = TAU * i as f64 / n as f64 + phase;
+                    match kind {
+                        0 => [t.cos(), 0.6 * t.sin()],
+                        1 => [t.sin(), (2.0 * t).sin() * 0.5],
+                        2 => [(t.cos()).abs() * 2.0 - 1.0, 0.1 * t.sin()],
+                        _ => [t.cos() * (1.0 + 0.4 * (5.0 * t).cos()), t.sin()],
+                    }
+                })
+                .collect()
+        };
+        for case in 0..40 {
+            let (na, nb) = (rng.random_range(1..300), rng.random_range(1..300));
+            let mut a = figure(na, case % 4, 0.0);
+            let mut b = figure(nb, (case / 4) % 4, rng.random::<f64>());
+            if case % 5 == 0 {
+                for p in b.iter_mut() {
+                    *p = [
+                        rng.random::<f64>() * 3.0 - 1.5,
+                        rng.random::<f64>() * 3.0 - 1.5,
+                    ];
+                }
+            }
+            if case % 7 == 0 {
+                a.iter_mut().for_each(|p| p[0] += 5.0);
+            }
+            let stride = 1 + case % 6;
+            for closed in [true, false] {
+                let fast = polyline_chamfer(&a, &b, stride, closed, 0.0, None);
+                let exact = brute_force_chamfer(&a, &b, stride, closed);
+                assert!(
+                    (fast - exact).abs() <= 1e-12 * exact.max(1.0),
+                    "case {case} closed {closed}: {fast} vs {exact}"
+                );
+            }
         }
     }
 

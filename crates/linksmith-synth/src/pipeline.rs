@@ -22,10 +22,11 @@ use crate::target::Target;
 /// Every knob of the pipeline.
 ///
 /// Defaults: the reference's retrieval and stage-1 settings (1500 retrieved, 300 re-ranked,
-/// 10 iterations at a coarse 200 crank samples), then a deeper stage 2 than the reference
-/// (60 candidates x 500 iterations at 2000 samples instead of 30 x 150) with a heavier
-/// ordered-distance weight and a smoothed Chamfer term: on the benchmark curves this is what
-/// beats the reference's quality, within the time budget on two cores.
+/// 10 iterations at a coarse 200 crank samples), then a much deeper stage 2 than the
+/// reference (30 candidates x 1000 iterations at 1000 samples instead of 30 x 150 at 2000)
+/// with a heavier ordered-distance weight and a smoothed Chamfer term. Depth pays more than
+/// breadth here: against 60 x 500 at 2000 samples (the previous default) it lowers the
+/// error on both benchmark suites in 40 % of the time (docs/RESULTS.md).
 /// [`SynthesisOptions::reference`] gives the reference's own schedule and weights.
 #[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct SynthesisOptions {
@@ -57,9 +58,10 @@ pub struct SynthesisOptions {
     pub bfgs: BfgsOptions,
     /// Skip atlas mechanisms of the test split (evaluation on held-out atlas curves).
     pub exclude_test_split: bool,
-    /// 0: start from the retrieved mechanisms as they are. Other values jitter every
-    /// starting position (deterministically from this seed and the atlas index), so
-    /// repeated runs explore different local optima.
+    /// 0: start from the retrieved mechanisms as placed by their registration. Other values
+    /// move every start by a small random similarity (deterministically from this seed and
+    /// the atlas index), which keeps its traced shape, so repeated runs explore nearby
+    /// local optima from equally good starts.
     pub seed: u64,
     /// Smallest transmission angle (degrees, 0..90) any dyad of a returned mechanism may
     /// reach anywhere in its motion (0 = collinear links, a dead centre). Every returned
@@ -85,8 +87,16 @@ pub struct SynthesisOptions {
     /// returned mechanism; `None`: unitless.
     #[serde(default)]
     pub units: Option<String>,
+    /// Seconds from the start of the run after which refinement stops and the best
+    /// verified solutions found so far are returned (the final check still runs, so a run
+    /// ends a little later). `None`: no limit. With a limit the results depend on the
+    /// machine's speed; without one they do not.
+    #[serde(default)]
+    pub time_limit_s: Option<f64>,
 }
 
+/// Longest time limit accepted, seconds (a day).
+pub const MAX_TIME_LIMIT_S: f64 = 86_400.0;
 /// Default smallest transmission angle, degrees (measured trade-off: docs/RESULTS.md).
 pub const DEFAULT_MIN_TRANSMISSION_DEG: f64 = 10.0;
 /// Default largest extent ratio (measured trade-off: docs/RESULTS.md).
@@ -113,9 +123,9 @@ impl Default for SynthesisOptions {
             rerank: 300,
             stage1_iterations: 10,
             stage1_steps: 200,
-            keep: 60,
-            stage2_iterations: 500,
-            stage2_steps: 2000,
+            keep: 30,
+            stage2_iterations: 1000,
+            stage2_steps: 1000,
             solutions: 5,
             max_joints: None,
             allow_mirror: true,
@@ -130,16 +140,26 @@ impl Default for SynthesisOptions {
             min_link: None,
             front: false,
             units: None,
+            time_limit_s: None,
         }
     }
 }
 
 impl SynthesisOptions {
-    /// The named presets every front end offers, with a line saying what each is for.
-    pub const PRESETS: [(&'static str, &'static str); 2] = [
+    /// The named presets every front end offers, with a line saying what each is for (the
+    /// first is the default).
+    pub const PRESETS: [(&'static str, &'static str); 4] = [
         (
             "default",
-            "deeper refinement, the benchmark-winning settings",
+            "about 5 s on two cores: 30 candidates refined 1000 iterations",
+        ),
+        (
+            "fast",
+            "about a second: 6 candidates refined 500 iterations at 300 crank samples, for drawing and previews",
+        ),
+        (
+            "thorough",
+            "about half a minute: a wider retrieval, 150 candidates refined 2000 iterations",
         ),
         (
             "reference",
@@ -151,8 +171,35 @@ impl SynthesisOptions {
     pub fn preset(name: &str) -> Option<Self> {
         match name {
             "default" => Some(Self::default()),
+            "fast" => Some(Self::fast()),
+            "thorough" => Some(Self::thorough()),
             "reference" => Some(Self::reference()),
             _ => None,
+        }
+    }
+
+    /// About a second per curve on two cores: 600 retrieved, 60 re-ranked, the best 6 of
+    /// stage 1 refined 500 iterations at 300 crank samples.
+    pub fn fast() -> Self {
+        Self {
+            retrieve: 600,
+            rerank: 60,
+            keep: 6,
+            stage2_iterations: 500,
+            stage2_steps: 300,
+            ..Self::default()
+        }
+    }
+
+    /// About half a minute per curve on two cores: 4000 retrieved, 600 re-ranked, the best
+    /// 150 of stage 1 refined 2000 iterations.
+    pub fn thorough() -> Self {
+        Self {
+            retrieve: 4000,
+            rerank: 600,
+            keep: 150,
+            stage2_iterations: 2000,
+            ..Self::default()
         }
     }
 
@@ -162,6 +209,7 @@ impl SynthesisOptions {
         Self {
             keep: 30,
             stage2_iterations: 150,
+            stage2_steps: 2000,
             od_weight: 0.25,
             chamfer_smoothing: 0.0,
             ..Self::default()
@@ -252,6 +300,16 @@ impl SynthesisOptions {
                 format!("min_link must be a positive length, got {l}"),
             );
         }
+        if let Some(limit) = self.time_limit_s
+            && !(limit.is_finite() && limit > 0.0 && limit <= MAX_TIME_LIMIT_S)
+        {
+            return bad(
+                "time_limit",
+                format!(
+                    "the time limit must be more than 0 and at most {MAX_TIME_LIMIT_S} seconds, got {limit}"
+                ),
+            );
+        }
         if let Some(units) = &self.units
             && (units.is_empty()
                 || units.len() > 16
@@ -305,6 +363,9 @@ pub struct Solution {
     pub extent_ratio: f64,
     /// Shortest link, in the target's units.
     pub min_link_length: f64,
+    /// What solutions are ranked by, lower first: a floor-free Chamfer distance (point to
+    /// polyline) plus the weighted ordered distance, both normalised by the target's size.
+    pub rank: f64,
 }
 
 impl Solution {
@@ -485,6 +546,15 @@ pub enum Event {
         /// Best objective so far in this stage.
         best: f64,
     },
+    /// A better verified solution than any sent before: checked like the final solutions
+    /// (certified motion, every limit), at the end of stage 1 and of each stage-2 round. A
+    /// caller can show it while refinement goes on; the run returns it, or a better one.
+    Best {
+        /// The solution.
+        solution: Box<Solution>,
+        /// Seconds since the run started.
+        elapsed_s: f64,
+    },
     /// The final check is over: `verified` of the `checked` refined candidates passed it.
     Verified {
         /// Candidates checked.
@@ -576,6 +646,9 @@ pub fn synthesize(
 ) -> Result<SynthesisResult> {
     options.validate()?;
     let started = Instant::now();
+    let deadline = options
+        .time_limit_s
+        .map(|s| started + std::time::Duration::from_secs_f64(s));
     let check_cancel = || {
         if cancel.load(Ordering::Relaxed) {
             Err(Error::Cancelled)
@@ -710,6 +783,7 @@ pub fn synthesize(
         "stage 1",
         progress,
         cancel,
+        deadline,
     );
     check_cancel()?;
     let stage1_evaluations: usize = seeds.iter().map(|s| s.state.evaluations).sum();
@@ -737,6 +811,8 @@ pub fn synthesize(
         })
         .collect();
     let stage1_s = stage1_started.elapsed().as_secs_f64();
+    let mut anytime = Anytime::default();
+    anytime.check(&seeds, target, options, &limits, started, progress);
 
     // Stage 2.
     let stage2_started = Instant::now();
@@ -746,73 +822,17 @@ pub fn synthesize(
     }
     let stage2_count = seeds.len();
     let evaluations_before_stage2: usize = seeds.iter().map(|s| s.state.evaluations).sum();
-    // Successive halving: every candidate gets the first fifth of the iterations, the best
-    // half the next three tenths, the best quarter the rest (always at least twice the
-    // solutions asked for, and with the front the best of every joint class). Retired
-    // candidates still go to the final check.
-    let mut retired: Vec<Seed> = Vec::new();
-    let mut done = 0;
-    for (round, (share, fraction)) in [(0.2, 1.0), (0.3, 0.5), (0.5, 0.25)]
-        .into_iter()
-        .enumerate()
-    {
-        let iterations = if round == 2 {
-            options.stage2_iterations - done
-        } else {
-            ((options.stage2_iterations as f64 * share).round() as usize)
-                .min(options.stage2_iterations - done)
-        };
-        done += iterations;
-        if round > 0 {
-            seeds.sort_by(|a, b| {
-                a.state
-                    .value
-                    .total_cmp(&b.state.value)
-                    .then(a.atlas_index.cmp(&b.atlas_index))
-            });
-            let survivors =
-                ((stage2_count as f64 * fraction).ceil() as usize).max(2 * options.solutions);
-            let mut class_seen = [false; linksmith_mech::MAX_JOINTS + 1];
-            #[allow(clippy::type_complexity)]
-            let (kept, dropped): (Vec<(bool, Seed)>, Vec<(bool, Seed)>) = seeds
-                .into_iter()
-                .enumerate()
-                .map(|(rank, seed)| {
-                    let class = seed.mechanism.joint_count().min(linksmith_mech::MAX_JOINTS);
-                    let first_of_class = options.front && !class_seen[class];
-                    class_seen[class] = true;
-                    (rank < survivors || first_of_class, seed)
-                })
-                .partition(|(keep, _)| *keep);
-            seeds = kept.into_iter().map(|(_, seed)| seed).collect();
-            retired.extend(dropped.into_iter().map(|(_, seed)| seed));
-        }
-        if iterations == 0 {
-            continue;
-        }
-        let weight = crate::penalty::HARD_TRANSMISSION_SCHEDULE[round];
-        let penalties = limits.penalties.with_hard_transmission_weight(weight);
-        if round > 0 && penalties.hard_transmission_cos.is_some() {
-            // A harder barrier is another objective: re-evaluate before going on (round 0
-            // starts from the reset after stage 1).
-            for seed in &mut seeds {
-                seed.state.reset_objective();
-            }
-        }
-        seeds = refine_all(
-            seeds,
-            target,
-            options.stage2_steps,
-            iterations,
-            options,
-            &penalties,
-            "stage 2",
-            progress,
-            cancel,
-        );
-        check_cancel()?;
-    }
-    seeds.extend(retired);
+    let seeds = stage2(
+        seeds,
+        target,
+        options,
+        &limits,
+        &mut anytime,
+        started,
+        progress,
+        cancel,
+        deadline,
+    )?;
     let stage2_evaluations = seeds
         .iter()
         .map(|s| s.state.evaluations)
@@ -841,6 +861,17 @@ pub fn synthesize(
         }
     }
     let verified = solutions.len();
+    // A candidate checked on the way that ended worse (or refused) keeps its better form.
+    for (rank, snapshot) in anytime.snapshots {
+        match solutions
+            .iter_mut()
+            .find(|(_, s)| s.atlas_index == snapshot.atlas_index)
+        {
+            Some(last) if last.0 <= rank => {}
+            Some(last) => *last = (rank, snapshot),
+            None => solutions.push((rank, snapshot)),
+        }
+    }
     progress(Event::Verified {
         checked: seeds.len(),
         verified,
@@ -869,8 +900,9 @@ pub fn synthesize(
     }
     if distinct.is_empty() {
         return Err(Error::NoSolution(format!(
-            "{} retrieved, {stage1_count} refined, {stage2_count} checked at {} angles and between them: {}{}",
+            "{} retrieved, {stage1_count} refined, {} checked at {} angles and between them: {}{}",
             counts_retrieved + front_extra,
+            stage2_count,
             crate::score::CHECK_STEPS,
             rejected.describe(),
             rejected.advice(&limits),
@@ -1114,6 +1146,149 @@ fn motion_extent(mechanism: &Mechanism) -> Option<f64> {
     Some((hi[0] - lo[0]).hypot(hi[1] - lo[1]))
 }
 
+/// Stage 2 on `seeds` by successive halving: every candidate gets the first fifth of the
+/// iterations, the best half the next three tenths, the best quarter the rest (always at
+/// least twice the solutions asked for, and with the front the best of every joint class).
+/// Returns every candidate, the retired ones too (they still go to the final check).
+#[allow(clippy::too_many_arguments)]
+fn stage2(
+    mut seeds: Vec<Seed>,
+    target: &Target,
+    options: &SynthesisOptions,
+    limits: &Limits,
+    anytime: &mut Anytime,
+    started: Instant,
+    progress: &(dyn Fn(Event) + Sync),
+    cancel: &AtomicBool,
+    deadline: Option<Instant>,
+) -> Result<Vec<Seed>> {
+    let count = seeds.len();
+    let mut retired: Vec<Seed> = Vec::new();
+    let mut done = 0;
+    for (round, (share, fraction)) in [(0.2, 1.0), (0.3, 0.5), (0.5, 0.25)]
+        .into_iter()
+        .enumerate()
+    {
+        let iterations = if round == 2 {
+            options.stage2_iterations - done
+        } else {
+            ((options.stage2_iterations as f64 * share).round() as usize)
+                .min(options.stage2_iterations - done)
+        };
+        done += iterations;
+        if round > 0 {
+            seeds.sort_by(|a, b| {
+                a.state
+                    .value
+                    .total_cmp(&b.state.value)
+                    .then(a.atlas_index.cmp(&b.atlas_index))
+            });
+            let survivors = ((count as f64 * fraction).ceil() as usize).max(2 * options.solutions);
+            let mut class_seen = [false; linksmith_mech::MAX_JOINTS + 1];
+            #[allow(clippy::type_complexity)]
+            let (kept, dropped): (Vec<(bool, Seed)>, Vec<(bool, Seed)>) = seeds
+                .into_iter()
+                .enumerate()
+                .map(|(rank, seed)| {
+                    let class = seed.mechanism.joint_count().min(linksmith_mech::MAX_JOINTS);
+                    let first_of_class = options.front && !class_seen[class];
+                    class_seen[class] = true;
+                    (rank < survivors || first_of_class, seed)
+                })
+                .partition(|(keep, _)| *keep);
+            seeds = kept.into_iter().map(|(_, seed)| seed).collect();
+            retired.extend(dropped.into_iter().map(|(_, seed)| seed));
+        }
+        if iterations == 0 || deadline.is_some_and(|d| Instant::now() >= d) {
+            continue;
+        }
+        let weight = crate::penalty::HARD_TRANSMISSION_SCHEDULE[round];
+        let penalties = limits.penalties.with_hard_transmission_weight(weight);
+        if round > 0 && penalties.hard_transmission_cos.is_some() {
+            // A harder barrier is another objective: re-evaluate before going on (round 0
+            // starts from the reset after stage 1).
+            for seed in &mut seeds {
+                seed.state.reset_objective();
+            }
+        }
+        seeds = refine_all(
+            seeds,
+            target,
+            options.stage2_steps,
+            iterations,
+            options,
+            &penalties,
+            "stage 2",
+            progress,
+            cancel,
+            deadline,
+        );
+        if cancel.load(Ordering::Relaxed) {
+            return Err(Error::Cancelled);
+        }
+        anytime.check(&seeds, target, options, limits, started, progress);
+    }
+    seeds.extend(retired);
+    Ok(seeds)
+}
+
+/// Candidates checked at each anytime checkpoint (the best by objective value).
+const ANYTIME_CHECKED: usize = 3;
+
+/// The anytime results: the best few candidates are checked like final solutions at each
+/// checkpoint (the end of stage 1 and of every stage-2 round), the best verified one so far
+/// is sent as [`Event::Best`], and every verified snapshot is kept, so that a candidate that
+/// later ends worse, or is refused, still returns its better form. The checkpoints do not
+/// depend on time, so runs without a time limit stay reproducible.
+#[derive(Default)]
+struct Anytime {
+    snapshots: Vec<(f64, Solution)>,
+    best_rank: Option<f64>,
+}
+
+impl Anytime {
+    fn check(
+        &mut self,
+        seeds: &[Seed],
+        target: &Target,
+        options: &SynthesisOptions,
+        limits: &Limits,
+        started: Instant,
+        progress: &(dyn Fn(Event) + Sync),
+    ) {
+        let mut order: Vec<&Seed> = seeds.iter().filter(|s| s.state.value.is_finite()).collect();
+        order.sort_by(|a, b| {
+            a.state
+                .value
+                .total_cmp(&b.state.value)
+                .then(a.atlas_index.cmp(&b.atlas_index))
+        });
+        order.truncate(ANYTIME_CHECKED);
+        let checked: Vec<(f64, Solution)> = order
+            .par_iter()
+            .filter_map(|seed| finish(seed, target, options, limits).ok())
+            .collect();
+        for (rank, solution) in checked {
+            if self.best_rank.is_none_or(|best| rank < best) {
+                self.best_rank = Some(rank);
+                progress(Event::Best {
+                    solution: Box::new(solution.clone()),
+                    elapsed_s: started.elapsed().as_secs_f64(),
+                });
+            }
+            match self
+                .snapshots
+                .iter_mut()
+                .find(|(_, s)| s.atlas_index == solution.atlas_index)
+            {
+                Some(kept) if kept.0 <= rank => {}
+                Some(kept) => *kept = (rank, solution),
+                None => self.snapshots.push((rank, solution)),
+            }
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn refine_all(
     seeds: Vec<Seed>,
@@ -1125,6 +1300,7 @@ fn refine_all(
     name: &'static str,
     progress: &(dyn Fn(Event) + Sync),
     cancel: &AtomicBool,
+    deadline: Option<Instant>,
 ) -> Vec<Seed> {
     progress(Event::Stage {
         name,
@@ -1153,6 +1329,7 @@ fn refine_all(
                         iterations,
                         &options.bfgs,
                         scratch,
+                        deadline,
                     );
                     if seed.state.status == bfgs::Status::Infeasible && seed.state.x != seed.start {
                         // The coarser previous stage ended where this stage's finer crank
@@ -1167,6 +1344,7 @@ fn refine_all(
                             iterations,
                             &options.bfgs,
                             scratch,
+                            deadline,
                         );
                         if seed.state.history.is_empty() {
                             seed.state.history = history;
@@ -1416,37 +1594,40 @@ fn finish(
             min_transmission_deg: motion.min_transmission_deg,
             extent_ratio,
             min_link_length,
+            rank,
         },
     ))
 }
 
-/// The mechanism with every joint moved by a small random offset (2% of the target's RMS
-/// radius), if it still turns fully (certified); the generator is seeded by `(seed, atlas
-/// index)`.
+/// The mechanism moved by a small random similarity about the working frame's origin (the
+/// target's centroid): turned by up to 3 degrees, scaled by up to 3 % and shifted by up to
+/// 3 % of the target's RMS radius, seeded by `(seed, atlas index)`.
+///
+/// A similarity keeps the traced path's shape: the start stays the fit in shape that
+/// retrieval found, and only its placement on the target differs, which refinement corrects
+/// along its own route to a nearby optimum. Moving every joint on its own, as an earlier
+/// version did, changed the link lengths and with them the cusps and retraced stretches that
+/// strokes such as E, H and R are matched by, so every seed other than 0 started from worse
+/// fits (the alphabet's mean CD rose from 0.021 to 0.030). A similarity also keeps the
+/// certified full turn, so no check is needed.
 fn jittered(mechanism: &Mechanism, seed: u64, atlas_index: usize) -> Option<Mechanism> {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
         seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ atlas_index as u64,
     );
-    let positions = mechanism
-        .positions()
-        .iter()
-        .map(|p| {
-            [
-                p[0] + 0.02 * (rng.random::<f64>() - 0.5) * 2.0,
-                p[1] + 0.02 * (rng.random::<f64>() - 0.5) * 2.0,
-            ]
-        })
-        .collect();
-    let moved = mechanism.with_positions(positions).ok()?;
-    // Certified over the full turn, as the atlas entry itself was: a jittered start that
-    // passes a dead centre would only waste its refinement.
-    let angles = CrankAngles::linspace(0.0, TAU, crate::score::CHECK_STEPS);
-    let mut paths = Trajectories::default();
-    let linkage = Linkage::new(&moved);
-    (simulate(&linkage, moved.positions(), &angles, &mut paths).is_full()
-        && linksmith_kin::turns_fully(&linkage, moved.positions(), [0.0, TAU], &paths))
-    .then_some(moved)
+    let mut symmetric = |half_width: f64| half_width * (2.0 * rng.random::<f64>() - 1.0);
+    let angle = symmetric(3f64.to_radians());
+    let scale = 1.0 + symmetric(0.03);
+    let translation = [symmetric(0.03), symmetric(0.03)];
+    let similarity = Similarity {
+        translation,
+        scale,
+        angle,
+        mirrored: false,
+    };
+    mechanism
+        .with_positions(similarity.apply_all(mechanism.positions()))
+        .ok()
 }
 
 /// Two solutions are near-copies when they share a topology and score within a few
@@ -1458,4 +1639,58 @@ fn near_copy(a: &Solution, b: &Solution) -> bool {
     same_topology
         && close(a.cd_normalized, b.cd_normalized, 0.02)
         && close(a.od_normalized, b.od_normalized, 0.05)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use linksmith_kin::random::{RandomOptions, random_mechanism};
+    use rand::SeedableRng;
+
+    /// A seeded start is a similarity of the retrieved mechanism: every distance between two
+    /// joints (links and ground alike) is scaled by one factor, so the linkage and its traced
+    /// shape are the same up to placement (the crank angle is absolute, so the angle a point
+    /// is reached at shifts by the rotation), and it still turns through a full turn.
+    #[test]
+    fn a_jittered_start_keeps_its_shape() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut tested = 0;
+        while tested < 10 {
+            let mechanism = random_mechanism(&mut rng, RandomOptions::default());
+            let angles = CrankAngles::linspace(0.0, TAU, 2000);
+            let mut paths = Trajectories::default();
+            let full = simulate(
+                &Linkage::new(&mechanism),
+                mechanism.positions(),
+                &angles,
+                &mut paths,
+            )
+            .is_full();
+            if !full {
+                continue;
+            }
+            let moved = jittered(&mechanism, 7, tested).unwrap();
+            assert_ne!(moved.positions(), mechanism.positions());
+            assert!(
+                simulate(
+                    &Linkage::new(&moved),
+                    moved.positions(),
+                    &angles,
+                    &mut paths
+                )
+                .is_full()
+            );
+            let (a, b) = (mechanism.positions(), moved.positions());
+            let d = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
+            let ratio = d(b[0], b[1]) / d(a[0], a[1]);
+            assert!((ratio - 1.0).abs() <= 0.03 + 1e-9, "scaled by {ratio}");
+            for i in 0..a.len() {
+                for j in i + 1..a.len() {
+                    let (da, db) = (d(a[i], a[j]), d(b[i], b[j]));
+                    assert!((db - ratio * da).abs() <= 1e-9 * (1.0 + da), "{da} -> {db}");
+                }
+            }
+            tested += 1;
+        }
+    }
 }

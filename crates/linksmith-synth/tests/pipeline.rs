@@ -252,9 +252,13 @@ fn when_every_candidate_is_refused_the_error_says_how_close_they_came() {
         7,
     )
     .unwrap();
+    // Contradictory limits (links far longer than the largest extent allows), so that no
+    // candidate can pass, not even an early anytime form of one (a four-bar that sketches
+    // the target with 75-degree dyads inside its box did).
     let options = SynthesisOptions {
         min_transmission_deg: 60.0,
         max_extent: Some(1.0),
+        min_link: Some(1e4),
         ..small_options()
     };
     let error = synthesize_with(&target, &options).unwrap_err().to_string();
@@ -580,5 +584,136 @@ fn out_of_range_options_are_refused_before_any_work() {
     ] {
         let error = synthesize_with(&target, &options).unwrap_err().to_string();
         assert!(error.contains(needle), "{error}");
+    }
+}
+
+/// The anytime results: each `Best` event is a verified solution (it turns through its range
+/// and keeps the limits), better ranked than the one before, and the run returns it or a
+/// better one.
+#[test]
+fn anytime_results_are_verified_better_each_time_and_kept() {
+    let target = Target::new("known", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    let bests = std::sync::Mutex::new(Vec::new());
+    let progress = |event: linksmith_synth::Event| {
+        if let linksmith_synth::Event::Best {
+            solution,
+            elapsed_s,
+        } = event
+        {
+            bests.lock().unwrap().push((*solution, elapsed_s));
+        }
+    };
+    let options = small_options();
+    let result = synthesize(
+        &target,
+        atlas(),
+        &ExactRetriever::default(),
+        &options,
+        &progress,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let bests = bests.into_inner().unwrap();
+    assert!(!bests.is_empty(), "no anytime result");
+    for pair in bests.windows(2) {
+        assert!(
+            pair[1].0.rank < pair[0].0.rank,
+            "an anytime result got worse"
+        );
+        assert!(pair[1].1 >= pair[0].1);
+    }
+    let last = &bests.last().unwrap().0;
+    assert!(result.solutions[0].rank <= last.rank);
+    let only_solutions = linksmith_synth::SynthesisResult {
+        solutions: bests.iter().map(|(s, _)| s.clone()).collect(),
+        ..result.clone()
+    };
+    assert_no_locking(&only_solutions);
+}
+
+/// With a time limit far below what the schedule needs, the run stops refining at the limit
+/// and still returns verified solutions; a limit that ends even stage 1 does too.
+#[test]
+fn a_time_limit_stops_refinement_and_returns_the_best_found() {
+    let target = Target::new("known", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    for limit in [0.3, 1e-4] {
+        let options = SynthesisOptions {
+            stage2_iterations: 1_000_000,
+            time_limit_s: Some(limit),
+            ..small_options()
+        };
+        let result = synthesize_with(&target, &options).unwrap();
+        assert!(!result.solutions.is_empty());
+        // The final check and the retrieval are not cut; a loaded machine needs slack.
+        assert!(
+            result.timings.total_s < limit + 20.0,
+            "{limit} s limit, {} s run",
+            result.timings.total_s
+        );
+        let iterations = result.solutions[0].history.len();
+        assert!(
+            iterations < 100_000,
+            "{iterations} iterations under a {limit} s limit"
+        );
+        assert_no_locking(&result);
+    }
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e9] {
+        let options = SynthesisOptions {
+            time_limit_s: Some(bad),
+            ..small_options()
+        };
+        let error = synthesize_with(&target, &options).unwrap_err();
+        assert!(
+            matches!(
+                error,
+                linksmith_synth::Error::Options {
+                    option: "time_limit",
+                    ..
+                }
+            ),
+            "{bad}: {error}"
+        );
+    }
+}
+
+/// Every preset the front ends offer resolves and validates, and the three effort levels do
+/// increasing amounts of refinement work.
+#[test]
+fn presets_resolve_and_order_their_effort() {
+    for (name, _) in SynthesisOptions::PRESETS {
+        SynthesisOptions::preset(name).unwrap().validate().unwrap();
+    }
+    assert_eq!(SynthesisOptions::PRESETS[0].0, "default");
+    let work = |name: &str| {
+        let o = SynthesisOptions::preset(name).unwrap();
+        (o.retrieve, o.keep * o.stage2_iterations * o.stage2_steps)
+    };
+    let (fast, default, thorough) = (work("fast"), work("default"), work("thorough"));
+    assert!(fast.0 < default.0 && default.0 < thorough.0);
+    assert!(fast.1 < default.1 && default.1 < thorough.1);
+    assert!(SynthesisOptions::preset("quick").is_none());
+}
+
+/// Other seeds move each start by a similarity, which keeps its traced shape: a seeded run
+/// is as good as the seed-0 run within a modest factor.
+#[test]
+fn seeded_runs_are_about_as_good_as_seed_zero() {
+    let target = Target::new("known", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    let plain = run(&target);
+    for seed in [1, 2, 3] {
+        let seeded = synthesize_with(
+            &target,
+            &SynthesisOptions {
+                seed,
+                ..small_options()
+            },
+        )
+        .unwrap();
+        assert!(
+            seeded.solutions[0].od_normalized <= 4.0 * plain.solutions[0].od_normalized + 1e-4,
+            "seed {seed}: OD {} against {}",
+            seeded.solutions[0].od_normalized,
+            plain.solutions[0].od_normalized
+        );
     }
 }
