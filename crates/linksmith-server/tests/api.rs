@@ -352,11 +352,21 @@ fn a_job_stops_when_its_last_watcher_leaves_or_its_time_runs_out() {
     let status = limited.wait_for(&id, Duration::from_secs(20), |s| {
         s["status"] != "queued" && s["status"] != "running"
     });
-    assert_eq!(status["status"], "cancelled");
-    assert!(
-        status["error"].as_str().unwrap().contains("time limit"),
-        "{status}"
-    );
+    // Refinement stops at 80 % of the job's limit, so the job returns the best verified
+    // solutions found by then; where a busy machine needs more than the last fifth for the
+    // final check, the limit cancels it instead.
+    match status["status"].as_str() {
+        Some("done") => {
+            let result = &status["result"];
+            assert_eq!(result["options"]["time_limit_s"], 0.8, "{status}");
+            assert!(!result["solutions"].as_array().unwrap().is_empty());
+        }
+        Some("cancelled") => assert!(
+            status["error"].as_str().unwrap().contains("time limit"),
+            "{status}"
+        ),
+        _ => panic!("{status}"),
+    }
 }
 
 #[test]
