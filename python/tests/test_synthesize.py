@@ -135,7 +135,8 @@ def test_the_gil_is_released_while_it_works(atlas):
     thread = threading.Thread(target=count)
     thread.start()
     started = time.monotonic()
-    linksmith.synthesize(ellipse(), atlas=atlas, progress=False, **dict(SMALL, stage2_iterations=150))
+    # Long enough to count ticks in (refinement got faster: 150 iterations took 0.48 s).
+    linksmith.synthesize(ellipse(), atlas=atlas, progress=False, **dict(SMALL, stage2_iterations=1500))
     ended = time.monotonic()
     stop.set()
     thread.join()

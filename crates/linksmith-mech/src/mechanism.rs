@@ -416,6 +416,38 @@ mod tests {
         Mechanism::new(spec).unwrap_err().to_string()
     }
 
+    /// Regression: serde_json's default float parser can be one unit in the last place off
+    /// (a synthesised joint at y = 0.9958103738661167 read back as ...168), so a mechanism
+    /// written as JSON and read again was not the same mechanism; the workspace enables
+    /// serde_json's `float_roundtrip`.
+    #[test]
+    fn positions_survive_a_json_round_trip_bit_for_bit() {
+        use proptest::prelude::*;
+        let check = |x: f64, y: f64| {
+            let mut spec = four_bar();
+            spec.positions[3] = [x, y];
+            let Ok(m) = Mechanism::new(spec) else {
+                return;
+            };
+            let text = m.to_json_pretty();
+            let back = Mechanism::from_json_str(&text, "round trip").unwrap();
+            assert_eq!(
+                back.positions()[3][0].to_bits(),
+                x.to_bits(),
+                "{x} in {text}"
+            );
+            assert_eq!(
+                back.positions()[3][1].to_bits(),
+                y.to_bits(),
+                "{y} in {text}"
+            );
+        };
+        check(3.0, 0.9958103738661167);
+        proptest!(ProptestConfig::with_cases(2000), |(x in 2.0..4.0f64, y in 0.5..3.0f64)| {
+            check(x, y);
+        });
+    }
+
     #[test]
     fn four_bar_is_valid() {
         let m = Mechanism::new(four_bar()).unwrap();
