@@ -158,7 +158,7 @@ def test_ctrl_c_raises_keyboard_interrupt_and_leaves_no_files(atlas_dir, tmp_pat
                 print("started", flush=True)
         linksmith.synthesize(np.c_[np.cos(t), np.sin(2 * t)], atlas={str(atlas_dir)!r},
             progress=progress, out={str(out)!r}, retrieve=3000, rerank=1000, keep=500,
-            stage2_iterations=500)
+            stage2_iterations=5000)
         print("finished", flush=True)
         """
     )
@@ -171,7 +171,7 @@ def test_ctrl_c_raises_keyboard_interrupt_and_leaves_no_files(atlas_dir, tmp_pat
     sent = time.monotonic()
     child.send_signal(signal.SIGINT)
     stdout, stderr = child.communicate(timeout=60)
-    assert child.returncode != 0
+    assert child.returncode != 0, (stdout, stderr)
     assert "KeyboardInterrupt" in stderr, stderr
     assert "finished" not in stdout
     assert time.monotonic() - sent < 30
