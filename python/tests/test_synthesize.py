@@ -151,7 +151,10 @@ def test_ctrl_c_raises_keyboard_interrupt_and_leaves_no_files(atlas_dir, tmp_pat
     out = tmp_path / "out"
     script = textwrap.dedent(
         f"""
-        import sys, numpy as np, linksmith
+        import signal, sys, numpy as np, linksmith
+        # A shell that starts jobs in the background hands them SIGINT ignored, and Python
+        # then installs no handler for it: install Python's own, as an interactive run has.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         t = np.linspace(0, 2 * np.pi, 120, endpoint=False)
         def progress(event):
             if event["type"] == "stage" and event["name"] == "stage 1":
