@@ -789,12 +789,7 @@ pub fn synthesize(
     let stage1_evaluations: usize = seeds.iter().map(|s| s.state.evaluations).sum();
     seeds.retain(|s| s.state.value.is_finite());
     let stage1_count = seeds.len();
-    seeds.sort_by(|a, b| {
-        a.state
-            .value
-            .total_cmp(&b.state.value)
-            .then(a.atlas_index.cmp(&b.atlas_index))
-    });
+    seeds.sort_by(by_value);
     // The best `keep` overall, and with the front the best few of every joint class.
     let mut per_class = [0usize; linksmith_mech::MAX_JOINTS + 1];
     let seeds: Vec<Seed> = seeds
@@ -863,14 +858,7 @@ pub fn synthesize(
     let verified = solutions.len();
     // A candidate checked on the way that ended worse (or refused) keeps its better form.
     for (rank, snapshot) in anytime.snapshots {
-        match solutions
-            .iter_mut()
-            .find(|(_, s)| s.atlas_index == snapshot.atlas_index)
-        {
-            Some(last) if last.0 <= rank => {}
-            Some(last) => *last = (rank, snapshot),
-            None => solutions.push((rank, snapshot)),
-        }
+        keep_better(&mut solutions, rank, snapshot);
     }
     progress(Event::Verified {
         checked: seeds.len(),
@@ -1177,12 +1165,7 @@ fn stage2(
         };
         done += iterations;
         if round > 0 {
-            seeds.sort_by(|a, b| {
-                a.state
-                    .value
-                    .total_cmp(&b.state.value)
-                    .then(a.atlas_index.cmp(&b.atlas_index))
-            });
+            seeds.sort_by(by_value);
             let survivors = ((count as f64 * fraction).ceil() as usize).max(2 * options.solutions);
             let mut class_seen = [false; linksmith_mech::MAX_JOINTS + 1];
             #[allow(clippy::type_complexity)]
@@ -1257,12 +1240,7 @@ impl Anytime {
         progress: &(dyn Fn(Event) + Sync),
     ) {
         let mut order: Vec<&Seed> = seeds.iter().filter(|s| s.state.value.is_finite()).collect();
-        order.sort_by(|a, b| {
-            a.state
-                .value
-                .total_cmp(&b.state.value)
-                .then(a.atlas_index.cmp(&b.atlas_index))
-        });
+        order.sort_by(|a, b| by_value(a, b));
         order.truncate(ANYTIME_CHECKED);
         let checked: Vec<(f64, Solution)> = order
             .par_iter()
@@ -1276,16 +1254,29 @@ impl Anytime {
                     elapsed_s: started.elapsed().as_secs_f64(),
                 });
             }
-            match self
-                .snapshots
-                .iter_mut()
-                .find(|(_, s)| s.atlas_index == solution.atlas_index)
-            {
-                Some(kept) if kept.0 <= rank => {}
-                Some(kept) => *kept = (rank, solution),
-                None => self.snapshots.push((rank, solution)),
-            }
+            keep_better(&mut self.snapshots, rank, solution);
         }
+    }
+}
+
+/// Best objective value first, ties by atlas index (a fixed order whatever the threads did).
+fn by_value(a: &Seed, b: &Seed) -> std::cmp::Ordering {
+    a.state
+        .value
+        .total_cmp(&b.state.value)
+        .then(a.atlas_index.cmp(&b.atlas_index))
+}
+
+/// Adds `solution` to `list`, or replaces the entry grown from the same atlas mechanism if
+/// `rank` is better (lower); one entry per atlas mechanism.
+fn keep_better(list: &mut Vec<(f64, Solution)>, rank: f64, solution: Solution) {
+    match list
+        .iter_mut()
+        .find(|(_, s)| s.atlas_index == solution.atlas_index)
+    {
+        Some(kept) if kept.0 <= rank => {}
+        Some(kept) => *kept = (rank, solution),
+        None => list.push((rank, solution)),
     }
 }
 
