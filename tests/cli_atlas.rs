@@ -374,3 +374,69 @@ fn racing_and_killed_generations_leave_a_complete_identical_atlas_or_a_clear_mes
         "the resumed atlas differs from the solo one"
     );
 }
+
+#[test]
+fn sharded_generation_merges_to_the_single_process_atlas() {
+    let root = tempfile::tempdir().unwrap();
+    let single = root.path().join("single");
+    generate(&single, "3000");
+    let mut parts = Vec::new();
+    for shard in ["1/3", "2/3", "3/3"] {
+        let part = root.path().join(format!("part-{}", &shard[..1]));
+        let text = ok(&linksmith(&[
+            "atlas",
+            "generate",
+            "--count",
+            "3000",
+            "--out",
+            part.to_str().unwrap(),
+            "--seed",
+            "3",
+            "--joints",
+            "4..12",
+            "--shard",
+            shard,
+            "--json",
+        ]));
+        let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(value["part"]["already_complete"], false, "{text}");
+        parts.push(part.to_str().unwrap().to_string());
+    }
+    let merged = root.path().join("merged");
+    let mut args = vec!["atlas", "merge"];
+    args.extend(parts.iter().rev().map(String::as_str));
+    args.extend(["--out", merged.to_str().unwrap(), "--json"]);
+    let value: serde_json::Value = serde_json::from_str(&ok(&linksmith(&args))).unwrap();
+    assert_eq!(value["summary"]["count"], 3000);
+    assert!(tree(&single) == tree(&merged), "the merged atlas differs");
+
+    // Bad shards and bad part sets are usage or input errors naming the problem.
+    for (args, expect) in [
+        (vec!["--shard", "0/3"], "must be I/N"),
+        (vec!["--shard", "4/3"], "must be I/N"),
+        (vec!["--chunks", "4"], "--shard"),
+    ] {
+        let out = root.path().join("bad");
+        let mut all = vec!["atlas", "generate", "--count", "3000", "--out"];
+        all.push(out.to_str().unwrap());
+        all.extend(args);
+        let output = linksmith(&all);
+        assert_eq!(output.status.code(), Some(2));
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(stderr.contains(expect), "{stderr}");
+    }
+    let output = linksmith(&[
+        "atlas",
+        "merge",
+        &parts[0],
+        &parts[0],
+        "--out",
+        root.path().join("twice").to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("overlap") && stderr.contains("part-1"),
+        "{stderr}"
+    );
+}

@@ -509,3 +509,53 @@ fn synth_refuses_out_of_range_limits() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
+
+#[test]
+fn eval_shards_merge_to_the_whole_suite() {
+    let without_seconds = |lines: Vec<Value>| -> Vec<Value> {
+        lines
+            .into_iter()
+            .map(|mut l| {
+                let object = l.as_object_mut().unwrap();
+                object.remove("seconds");
+                object.remove("median_seconds");
+                l
+            })
+            .collect()
+    };
+    let whole = without_seconds(json_lines(&run_ok(&mut eval(&["--json"]))));
+    let dir = scratch().join("eval-shards");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut files = Vec::new();
+    // The second shard first: the order shards finish in does not matter.
+    for shard in ["2/2", "1/2"] {
+        let output = run_ok(&mut eval(&["--json", "--shard", shard]));
+        let lines = json_lines(&output);
+        assert_eq!(lines.len(), 2, "one curve and its summary: {lines:?}");
+        let file = dir.join(format!("shard-{}.jsonl", &shard[..1]));
+        std::fs::write(&file, &output.stdout).unwrap();
+        files.push(file.to_str().unwrap().to_string());
+    }
+    let mut merge = bin();
+    merge.arg("eval").arg("--json").arg("--merge").args(&files);
+    let merged = without_seconds(json_lines(&run_ok(&mut merge)));
+    assert_eq!(merged, whole);
+
+    // The same shard twice, and a file that is not eval output, are named.
+    let mut twice = bin();
+    twice.args(["eval", "--merge"]).args([&files[0], &files[0]]);
+    let output = twice.output().unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("give each shard once"), "{stderr}");
+    let junk = dir.join("junk.jsonl");
+    std::fs::write(&junk, "{\"curve\": 1}\n").unwrap();
+    let output = bin().args(["eval", "--merge"]).arg(&junk).output().unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("junk.jsonl:1"), "{stderr}");
+    // A shard beyond the suite's curves.
+    let output = eval(&["--shard", "1/3", "--limit", "1"]).output().unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("is empty"));
+}

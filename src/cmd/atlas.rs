@@ -6,10 +6,11 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Subcommand;
 use linksmith_app::atlas::{
-    JointRange, atlas_info, default_atlas_options, generate_atlas, human_bytes, import_links_atlas,
-    open_atlas, sample_atlas, sample_grid_svg, sample_table,
+    JointRange, atlas_info, default_atlas_options, generate_atlas, generate_atlas_part,
+    human_bytes, import_links_atlas, merge_atlas_parts, open_atlas, sample_atlas, sample_grid_svg,
+    sample_table,
 };
-use linksmith_atlas::{GenerateOptions, default_atlas_dir};
+use linksmith_atlas::{GenerateOptions, ShardSpec, default_atlas_dir};
 use serde_json::json;
 
 use crate::progress::Bars;
@@ -23,8 +24,12 @@ pub struct Args {
 
 #[derive(Subcommand)]
 enum AtlasCommand {
-    /// Generate an atlas of random valid mechanisms (resumes an interrupted run).
+    /// Generate an atlas of random valid mechanisms (resumes an interrupted run), or with
+    /// --shard I/N one part of it for `atlas merge`.
     Generate(GenerateArgs),
+    /// Merge the parts written by `atlas generate --shard I/N` into the atlas a single
+    /// `atlas generate` of the same options writes, byte for byte (checksums verified).
+    Merge(MergeArgs),
     /// Counts per joint number, size on disk, settings and checks of an atlas.
     Info(InfoArgs),
     /// Random mechanisms of an atlas: a picture grid (--svg) or mechanism JSON lines (--json).
@@ -54,6 +59,28 @@ struct GenerateArgs {
     /// Keep near-duplicate curves.
     #[arg(long)]
     no_dedup: bool,
+    /// Write only shard I of N (1-based) as a part directory at --out (required with it):
+    /// the same bytes whoever runs it; `atlas merge` joins the parts.
+    #[arg(long, value_name = "I/N", requires = "out")]
+    shard: Option<ShardSpec>,
+    /// Generator chunks (1024 mechanisms each) that the N parts share; the same for every
+    /// shard of one atlas (default: the count's nominal chunks plus a margin for
+    /// near-duplicates; a merge generates any chunks the parts lack).
+    #[arg(long, requires = "shard", value_parser = clap::value_parser!(u64).range(1..))]
+    chunks: Option<u64>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// Part directories (`atlas generate --shard I/N --out PART`), in any order.
+    #[arg(required = true)]
+    parts: Vec<PathBuf>,
+    /// Atlas directory to create (or to resume an interrupted merge into).
+    #[arg(long)]
+    out: PathBuf,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -104,6 +131,7 @@ struct ImportArgs {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         AtlasCommand::Generate(a) => run_generate(a),
+        AtlasCommand::Merge(a) => run_merge(a),
         AtlasCommand::Info(a) => run_info(a),
         AtlasCommand::Sample(a) => run_sample(a),
         AtlasCommand::ImportLinks(a) => run_import(a),
@@ -121,11 +149,70 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
         ..GenerateOptions::default()
     };
     let bars = Bars::default();
+    if let Some(shard) = args.shard {
+        let result = generate_atlas_part(
+            &dir,
+            &options,
+            shard,
+            args.chunks,
+            &|event| bars.draw(event),
+            cancel_flag(),
+        );
+        bars.finish();
+        let summary =
+            result.with_context(|| format!("atlas part {shard} into {} failed", dir.display()))?;
+        if args.json {
+            return print_json(&json!({"dir": dir, "part": summary}));
+        }
+        return outln!(
+            "atlas part {shard} {}: chunks {}..{}, {} mechanisms{}, {}",
+            dir.display(),
+            summary.chunks[0],
+            summary.chunks[1],
+            summary.mechanisms,
+            if summary.already_complete {
+                " (already complete, kept)".to_string()
+            } else {
+                format!(
+                    " in {:.1} s, {:.0} mechanisms/s",
+                    summary.seconds, summary.mechanisms_per_s
+                )
+            },
+            human_bytes(summary.bytes)
+        );
+    }
     let result = generate_atlas(&dir, &options, &|event| bars.draw(event), cancel_flag());
     bars.finish();
     let summary =
         result.with_context(|| format!("atlas generation into {} failed", dir.display()))?;
-    if args.json {
+    print_generation(&dir, &summary, args.json)
+}
+
+fn run_merge(args: MergeArgs) -> anyhow::Result<()> {
+    let bars = Bars::default();
+    let result = merge_atlas_parts(
+        &args.out,
+        &args.parts,
+        &|event| bars.draw(event),
+        cancel_flag(),
+    );
+    bars.finish();
+    let summary = result.with_context(|| {
+        format!(
+            "merging {} parts into {} failed",
+            args.parts.len(),
+            args.out.display()
+        )
+    })?;
+    print_generation(&args.out, &summary, args.json)
+}
+
+fn print_generation(
+    dir: &std::path::Path,
+    summary: &linksmith_atlas::GenerateSummary,
+    json: bool,
+) -> anyhow::Result<()> {
+    if json {
         return print_json(&json!({"dir": dir, "summary": summary}));
     }
     outln!(

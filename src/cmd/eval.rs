@@ -4,8 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use linksmith_app::eval::{
-    CurveOutcome, EvalEvent, EvalOptions, Suite, SweepSummary, evaluate, load_suite,
+    CurveOutcome, EvalEvent, EvalOptions, Suite, SummaryLine, SweepSummary, evaluate, load_suite,
+    merge_eval_lines,
 };
+use linksmith_atlas::ShardSpec;
 
 use crate::progress::Bars;
 use crate::progress::open_atlas;
@@ -16,8 +18,17 @@ pub struct Args {
     /// A directory of curve files (e.g. micp8: scored at original scale), an alphabet JSON
     /// (`{"letters": [...], "curves": {...}}`: scored normalised), or `atlas-test` (the held-out
     /// test subset of the atlas: scored normalised, retrieval restricted to other splits).
-    #[arg(long)]
-    suite: String,
+    #[arg(long, required_unless_present = "merge")]
+    suite: Option<String>,
+    /// Evaluate only shard I of N (1-based) of the suite's curves, a contiguous share; the
+    /// JSON lines of all N shards join with `eval --merge`.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<ShardSpec>,
+    /// Join the `--json` output files of the shards of one evaluation (any order) and print
+    /// every curve's line in suite order and each sweep's summary, as one run over the whole
+    /// suite prints them (only the seconds differ).
+    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with_all = ["suite", "shard", "report"])]
+    merge: Vec<PathBuf>,
     /// Runs per curve (the best is kept; the paper's protocol is 5). Runs after the first
     /// jitter the starting mechanisms with seeds 1, 2, ...
     #[arg(long, default_value_t = 1)]
@@ -46,6 +57,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if !args.merge.is_empty() {
+        return run_merge(&args);
+    }
     let options = EvalOptions {
         synthesis: args.knobs.options(),
         runs: args.runs,
@@ -53,7 +67,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     options.validate()?;
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
-    let suite = load_suite(&args.suite, &atlas, args.atlas_curves, args.limit)?;
+    let spec = args.suite.as_deref().unwrap_or_default();
+    let mut suite = load_suite(spec, &atlas, args.atlas_curves, args.limit)?;
+    if let Some(shard) = args.shard {
+        suite.shard(shard)?;
+    }
     let limits = options.limits();
     let sweeping = limits.len() > 1;
     let retrievers = args.knobs.retrievers(args.atlas.is_none());
@@ -80,8 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let sweeps = sweeps?;
 
     if let Some(path) = &args.report {
-        let report =
-            linksmith_app::report::eval_report(&suite, &sweeps, &options, &args.suite, &atlas);
+        let report = linksmith_app::report::eval_report(&suite, &sweeps, &options, spec, &atlas);
         let html = linksmith_viz::render_eval_report(&report);
         crate::util::write_atomic(path, html.as_bytes())
             .with_context(|| format!("cannot write the report {}", path.display()))?;
@@ -123,12 +140,63 @@ fn print_curve(
         }
         outln!("{}", CurveOutcome::TABLE_HEADER)?;
     }
-    if outcome.best.is_none() {
+    if let Some(line) = outcome.failed_json_line(suite) {
         eprintln!("{}: no solution", outcome.curve);
+        if args.json {
+            print_json(&line)?;
+        }
     } else if args.json {
         print_json(&outcome.json_line(suite, args.knobs.front))?;
     } else {
         outln!("{}", outcome.text_row(suite))?;
+    }
+    Ok(())
+}
+
+/// `eval --merge`: the shards' lines joined (see [`merge_eval_lines`]).
+fn run_merge(args: &Args) -> anyhow::Result<()> {
+    let mut lines = Vec::new();
+    for path in &args.merge {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read eval lines {}", path.display()))?;
+        for (k, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let source = format!("{}:{}", path.display(), k + 1);
+            let value: serde_json::Value =
+                serde_json::from_str(line).with_context(|| format!("{source}: not a JSON line"))?;
+            lines.push((source, value));
+        }
+    }
+    for sweep in merge_eval_lines(&lines)? {
+        let summary = SummaryLine {
+            suite: &sweep.suite,
+            summary: true,
+            sweep: &sweep.summary,
+        };
+        if args.json {
+            for line in &sweep.curves {
+                print_json(line)?;
+            }
+            print_json(&summary)?;
+        } else {
+            outln!(
+                "{}: {} curves, {} failed, mean CD {:.6} ± {:.6}, mean OD {:.6} ± {:.6}{}",
+                sweep.suite,
+                sweep.summary.curves + sweep.summary.failed,
+                sweep.summary.failed,
+                sweep.summary.mean_cd,
+                sweep.summary.sd_cd,
+                sweep.summary.mean_od,
+                sweep.summary.sd_od,
+                sweep
+                    .summary
+                    .max_joints
+                    .map(|n| format!(", at most {n} joints"))
+                    .unwrap_or_default()
+            )?;
+        }
     }
     Ok(())
 }

@@ -11,7 +11,8 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use linksmith_atlas::manifest::Source;
 use linksmith_atlas::{
-    Atlas, GenerateOptions, GenerateSummary, ImportSummary, OpenOptions, Split, Statistics,
+    Atlas, GenerateOptions, GenerateSummary, ImportSummary, OpenOptions, PartSummary, ShardSpec,
+    Split, Statistics,
 };
 use linksmith_mech::{MAX_JOINTS, Mechanism};
 use rand::SeedableRng;
@@ -99,6 +100,65 @@ pub fn generate_atlas(
         });
     };
     linksmith_atlas::generate(dir, options, &on_event, cancel)
+}
+
+/// Writes shard `shard` of the atlas `options` describe as a part directory `dir`
+/// ([`linksmith_atlas::generate_part`]): a stage named "atlas part" over its mechanisms.
+pub fn generate_atlas_part(
+    dir: &Path,
+    options: &GenerateOptions,
+    shard: ShardSpec,
+    planned_chunks: Option<u64>,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> linksmith_atlas::Result<PartSummary> {
+    let planned = planned_chunks.unwrap_or_else(|| linksmith_atlas::planned_chunks(options.count));
+    progress(Progress::Stage {
+        name: format!("atlas part {shard}"),
+        total: shard.range(planned as usize).len() * linksmith_atlas::CHUNK_SIZE,
+    });
+    let total = RunningTotal::new(progress);
+    let on_event = |event: linksmith_atlas::GenerateProgress| {
+        total.reach(event.done);
+        progress(Progress::Value {
+            name: "mechanisms/s".into(),
+            value: event.rate(),
+        });
+    };
+    linksmith_atlas::generate_part(dir, options, shard, Some(planned), &on_event, cancel)
+}
+
+/// Merges atlas parts into the atlas `dir` ([`linksmith_atlas::merge_parts`]: checksums
+/// verified, the bytes of a single-process generation): a stage named "merge".
+pub fn merge_atlas_parts(
+    dir: &Path,
+    parts: &[PathBuf],
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> linksmith_atlas::Result<GenerateSummary> {
+    if linksmith_atlas::DirLock::try_acquire(dir)?.is_none() {
+        progress(Progress::Note(format!(
+            "another process is writing the atlas {}; waiting for it to finish (lock {})",
+            dir.display(),
+            linksmith_atlas::lock_path(dir).display()
+        )));
+    }
+    progress(Progress::Note(format!(
+        "verifying the checksums of {} parts",
+        parts.len()
+    )));
+    let started = std::cell::Cell::new(false);
+    let total = RunningTotal::new(progress);
+    let on_event = |event: linksmith_atlas::GenerateProgress| {
+        if !started.replace(true) {
+            progress(Progress::Stage {
+                name: "merge".into(),
+                total: event.total,
+            });
+        }
+        total.reach(event.done);
+    };
+    linksmith_atlas::merge_parts(dir, parts, &on_event, cancel)
 }
 
 /// Imports LINKS/LInK `.npy` arrays from `source` into a new atlas at `out`: a stage named

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
-use linksmith_atlas::Atlas;
+use linksmith_atlas::{Atlas, ShardSpec};
 use linksmith_synth::{Solution, SynthesisOptions, Target};
 
 use crate::retrievers::Retrievers;
@@ -16,6 +16,8 @@ use crate::{DesignOptions, Progress, design};
 #[derive(Debug, Clone)]
 pub struct SuiteCurve {
     pub name: String,
+    /// Position in the whole suite (kept by [`Suite::shard`]; orders merged shards).
+    pub index: usize,
     pub points: Vec<[f64; 2]>,
     /// `None`: detected from the gap between the ends.
     pub closed: Option<bool>,
@@ -52,6 +54,7 @@ pub fn load_suite(
                 .map(|p| [f64::from(p[0]), f64::from(p[1])])
                 .collect();
             curves.push(SuiteCurve {
+                index: curves.len(),
                 name: format!("atlas-{index}"),
                 points,
                 closed: Some(true),
@@ -75,6 +78,7 @@ pub fn load_suite(
             for file in files {
                 let raw = linksmith_curve::read_curve(&file)?;
                 curves.push(SuiteCurve {
+                    index: curves.len(),
                     name: file
                         .file_stem()
                         .map(|s| s.to_string_lossy().into_owned())
@@ -103,6 +107,7 @@ pub fn load_suite(
                         format!("{}: curve {letter} is not a point list", path.display())
                     })?;
                 curves.push(SuiteCurve {
+                    index: curves.len(),
                     name: letter.to_string(),
                     points,
                     closed: None,
@@ -125,6 +130,22 @@ pub fn load_suite(
         normalised,
         exclude_test_split,
     })
+}
+
+impl Suite {
+    /// Keeps only shard `shard` of the curves (a contiguous share, [`ShardSpec::range`]), so
+    /// that N machines can each evaluate one and [`merge_eval_lines`] can join their lines.
+    pub fn shard(&mut self, shard: ShardSpec) -> anyhow::Result<()> {
+        let range = shard.range(self.curves.len());
+        anyhow::ensure!(
+            !range.is_empty(),
+            "shard {shard} of suite {} is empty: it has only {} curves",
+            self.name,
+            self.curves.len()
+        );
+        self.curves = self.curves.drain(range).collect();
+        Ok(())
+    }
 }
 
 /// How a suite is evaluated.
@@ -176,6 +197,8 @@ impl EvalOptions {
 #[derive(Debug, Clone)]
 pub struct CurveOutcome {
     pub curve: String,
+    /// The curve's position in the whole suite.
+    pub index: usize,
     pub max_joints: Option<usize>,
     pub closed: bool,
     /// The best run's best solution (`None`: no run found one).
@@ -241,6 +264,10 @@ fn none_if_nan<S: serde::Serializer>(value: &f64, serializer: S) -> Result<S::Ok
 pub struct CurveLine<'a> {
     pub suite: &'a str,
     pub curve: &'a str,
+    /// The curve's position in the whole suite.
+    pub index: usize,
+    /// Always true on a curve with a solution ([`FailedLine`] otherwise).
+    pub solved: bool,
     pub cd: f64,
     pub od: f64,
     pub joints: usize,
@@ -255,6 +282,22 @@ pub struct CurveLine<'a> {
     /// With `--front`: the best run's front as `(joints, cd, od)`, scaled like `cd`/`od`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub front: Option<Vec<(usize, f64, f64)>>,
+}
+
+/// The JSON line of a curve no run found a solution for (`eval --json`).
+#[derive(Debug, serde::Serialize)]
+pub struct FailedLine<'a> {
+    pub suite: &'a str,
+    pub curve: &'a str,
+    pub index: usize,
+    /// Always false: tells these from [`CurveLine`]s.
+    pub solved: bool,
+    pub seconds: f64,
+    pub closed: bool,
+    pub max_joints: Option<usize>,
+    /// Why runs failed, as "run N: message" (empty: they ran and found nothing within the
+    /// limits).
+    pub failures: &'a [String],
 }
 
 /// One sweep's summary JSON line (`eval --json`).
@@ -280,6 +323,8 @@ impl CurveOutcome {
         Some(CurveLine {
             suite: &suite.name,
             curve: &self.curve,
+            index: self.index,
+            solved: true,
             cd,
             od,
             joints: best.joints(),
@@ -298,6 +343,23 @@ impl CurveOutcome {
                     })
                     .collect()
             }),
+        })
+    }
+
+    /// The JSON line of a curve without a solution (`None` with one).
+    pub fn failed_json_line<'a>(&'a self, suite: &'a Suite) -> Option<FailedLine<'a>> {
+        if self.best.is_some() {
+            return None;
+        }
+        Some(FailedLine {
+            suite: &suite.name,
+            curve: &self.curve,
+            index: self.index,
+            solved: false,
+            seconds: self.seconds,
+            closed: self.closed,
+            max_joints: self.max_joints,
+            failures: &self.failures,
         })
     }
 
@@ -359,9 +421,22 @@ pub fn summarize(
     max_joints: Option<usize>,
     normalised: bool,
 ) -> SweepSummary {
-    let scored: Vec<(f64, f64, f64)> = outcomes
+    let scores: Vec<(Option<(f64, f64)>, f64)> = outcomes
         .iter()
-        .filter_map(|o| o.scores(normalised).map(|(cd, od)| (cd, od, o.seconds)))
+        .map(|o| (o.scores(normalised), o.seconds))
+        .collect();
+    summarize_scores(&scores, max_joints)
+}
+
+/// Summary statistics of one sweep from each curve's `(cd, od)` (`None`: no solution) and
+/// seconds, in suite order (the order the sums are taken in).
+fn summarize_scores(
+    scores: &[(Option<(f64, f64)>, f64)],
+    max_joints: Option<usize>,
+) -> SweepSummary {
+    let scored: Vec<(f64, f64, f64)> = scores
+        .iter()
+        .filter_map(|&(s, seconds)| s.map(|(cd, od)| (cd, od, seconds)))
         .collect();
     let cds: Vec<f64> = scored.iter().map(|s| s.0).collect();
     let ods: Vec<f64> = scored.iter().map(|s| s.1).collect();
@@ -376,7 +451,7 @@ pub fn summarize(
         mean_od,
         sd_od,
         median_seconds: median(&mut seconds),
-        failed: outcomes.len() - scored.len(),
+        failed: scores.len() - scored.len(),
     }
 }
 
@@ -430,6 +505,7 @@ pub fn evaluate(
             )?;
             let mut outcome = CurveOutcome {
                 curve: curve.name.clone(),
+                index: curve.index,
                 max_joints: limit,
                 closed: target.closed,
                 best: None,
@@ -476,6 +552,88 @@ pub fn evaluate(
         sweeps.push((summary, outcomes));
     }
     Ok(sweeps)
+}
+
+/// One suite's sweep joined from the JSON lines of its shards ([`merge_eval_lines`]).
+#[derive(Debug, Clone)]
+pub struct MergedSweep {
+    pub suite: String,
+    pub summary: SweepSummary,
+    /// Every curve's line (solved or failed), in suite order, as the shards wrote it.
+    pub curves: Vec<serde_json::Value>,
+}
+
+/// Joins the `eval --json` lines of the shards of one evaluation (`eval --shard I/N`, in
+/// any order; summary lines are skipped) into each sweep's curves, in suite order, and its
+/// summary: the summary a single run over the whole suite prints, the seconds aside.
+/// Each line comes with its origin ("file:line"), which errors name.
+pub fn merge_eval_lines(lines: &[(String, serde_json::Value)]) -> anyhow::Result<Vec<MergedSweep>> {
+    type Key = (String, Option<usize>);
+    let mut sweeps: std::collections::BTreeMap<Key, Vec<(usize, serde_json::Value)>> =
+        Default::default();
+    let mut seen: std::collections::HashMap<(Key, usize), String> = Default::default();
+    for (source, line) in lines {
+        if line.get("summary").and_then(|v| v.as_bool()) == Some(true) {
+            continue;
+        }
+        let field = |name: &str| {
+            line.get(name)
+                .with_context(|| format!("{source}: not an eval curve line: no \"{name}\""))
+        };
+        let suite = field("suite")?
+            .as_str()
+            .with_context(|| format!("{source}: \"suite\" is not a string"))?
+            .to_string();
+        let index = field("index")?
+            .as_u64()
+            .with_context(|| format!("{source}: \"index\" is not a curve position"))?
+            as usize;
+        let max_joints = match line.get("max_joints") {
+            None | Some(serde_json::Value::Null) => None,
+            Some(v) => Some(
+                v.as_u64()
+                    .with_context(|| format!("{source}: \"max_joints\" is not a count"))?
+                    as usize,
+            ),
+        };
+        let solved = field("solved")?
+            .as_bool()
+            .with_context(|| format!("{source}: \"solved\" is not true or false"))?;
+        if solved {
+            for name in ["cd", "od", "seconds"] {
+                field(name)?
+                    .as_f64()
+                    .with_context(|| format!("{source}: \"{name}\" is not a number"))?;
+            }
+        }
+        let key = (suite, max_joints);
+        if let Some(first) = seen.insert((key.clone(), index), source.clone()) {
+            anyhow::bail!(
+                "{source}: curve {index} of suite {} is also at {first}: give each shard once",
+                key.0
+            );
+        }
+        sweeps.entry(key).or_default().push((index, line.clone()));
+    }
+    anyhow::ensure!(!sweeps.is_empty(), "no eval curve lines to merge");
+    let mut merged = Vec::new();
+    for ((suite, max_joints), mut curves) in sweeps {
+        curves.sort_by_key(|c| c.0);
+        let scores: Vec<(Option<(f64, f64)>, f64)> = curves
+            .iter()
+            .map(|(_, line)| {
+                let number = |name: &str| line[name].as_f64().unwrap_or(f64::NAN);
+                let score = (line["solved"] == true).then(|| (number("cd"), number("od")));
+                (score, number("seconds"))
+            })
+            .collect();
+        merged.push(MergedSweep {
+            summary: summarize_scores(&scores, max_joints),
+            suite,
+            curves: curves.into_iter().map(|c| c.1).collect(),
+        });
+    }
+    Ok(merged)
 }
 
 fn mean_sd(values: &[f64]) -> (f64, f64) {

@@ -161,6 +161,14 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// Atlas parts that cannot be merged (not parts, of different atlases, overlapping).
+    #[error("{}: {message}", path.display())]
+    PartMismatch {
+        /// The part directory or file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// This platform cannot read the little-endian shard files without copying.
     #[error("atlas shards are little-endian; this platform is big-endian")]
     BigEndian,

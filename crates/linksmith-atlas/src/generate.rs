@@ -30,6 +30,7 @@ use crate::manifest::{
     Source, SplitRule, Statistics,
 };
 use crate::options::GenerateOptions;
+use crate::parts::PartSet;
 
 /// Name of the generation state file of an unfinished atlas.
 pub const STATE_FILE: &str = "generation.json";
@@ -88,6 +89,8 @@ pub struct GenerateSummary {
     pub bytes: u64,
     /// Counts and generator statistics of the whole atlas.
     pub statistics: Statistics,
+    /// Chunks read from parts ([`crate::merge_parts`]); 0 for [`generate`].
+    pub chunks_from_parts: u64,
 }
 
 /// The state of an unfinished generation (`generation.json`).
@@ -134,6 +137,19 @@ type HashSet64 = HashSet<u64, BuildHasherDefault<PassThrough>>;
 pub fn generate(
     dir: &Path,
     options: &GenerateOptions,
+    progress: &dyn Fn(GenerateProgress),
+    cancel: &AtomicBool,
+) -> Result<GenerateSummary> {
+    run_generation(dir, options, None, progress, cancel)
+}
+
+/// The generation loop of [`generate`] and of [`crate::merge_parts`]: chunks come from
+/// `parts` where they hold them whole, and are generated here otherwise (a part holds every
+/// chunk it covers in full, which is exactly what generating that chunk here would give).
+pub(crate) fn run_generation(
+    dir: &Path,
+    options: &GenerateOptions,
+    parts: Option<&PartSet>,
     progress: &dyn Fn(GenerateProgress),
     cancel: &AtomicBool,
 ) -> Result<GenerateSummary> {
@@ -215,6 +231,7 @@ pub fn generate(
     let mut run_position_sets = 0u64;
     let mut run_accepted = 0u64;
     let mut barren = 0usize;
+    let from_parts = std::sync::atomic::AtomicU64::new(0);
 
     while done < options.count {
         let shard_no = state.shards.len();
@@ -245,9 +262,18 @@ pub fn generate(
             let outputs: Vec<ChunkOutput> = jobs
                 .par_iter()
                 .map_init(Worker::default, |worker, &(c, len)| {
-                    plan.chunk(c, len, worker)
+                    match parts.filter(|_| len == CHUNK_SIZE) {
+                        Some(parts) => match parts.chunk(c) {
+                            Some(read) => {
+                                from_parts.fetch_add(1, Ordering::Relaxed);
+                                read
+                            }
+                            None => Ok(plan.chunk(c, len, worker)),
+                        },
+                        None => Ok(plan.chunk(c, len, worker)),
+                    }
                 })
-                .collect();
+                .collect::<Result<_>>()?;
             for (&(c, len), output) in jobs.iter().zip(outputs) {
                 let written_before = writer.count;
                 let mut prefix_stats = output.stats;
@@ -356,10 +382,11 @@ pub fn generate(
         mechanisms_per_s: (done - resumed) as f64 / seconds.max(1e-9),
         bytes: manifest.total_bytes(),
         statistics: manifest.statistics,
+        chunks_from_parts: from_parts.into_inner(),
     })
 }
 
-fn describe_difference(old: &GenerateOptions, new: &GenerateOptions) -> String {
+pub(crate) fn describe_difference(old: &GenerateOptions, new: &GenerateOptions) -> String {
     let old = serde_json::to_value(old).unwrap_or_default();
     let new = serde_json::to_value(new).unwrap_or_default();
     let mut differences = Vec::new();
@@ -443,7 +470,11 @@ pub(crate) struct ShardWriter {
 
 impl ShardWriter {
     pub fn create(shards_dir: &Path, number: usize, first_index: usize) -> Result<Self> {
-        let name = shard_name(number);
+        Self::create_named(shards_dir, shard_name(number), first_index)
+    }
+
+    /// A shard directory `name` under `shards_dir`.
+    pub fn create_named(shards_dir: &Path, name: String, first_index: usize) -> Result<Self> {
         let temp = shards_dir.join(format!(".tmp-{name}"));
         let target = shards_dir.join(&name);
         if target.exists() {

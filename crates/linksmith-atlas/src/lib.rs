@@ -38,6 +38,7 @@ mod import;
 mod lock;
 pub mod manifest;
 mod options;
+mod parts;
 mod shape;
 mod split;
 mod topology;
@@ -52,6 +53,10 @@ pub use import::{IMPORT_SHARD_SIZE, ImportSummary, import_links};
 pub use lock::{DirLock, lock_path};
 pub use manifest::{FORMAT_VERSION, JointStatistics, Manifest, Statistics};
 pub use options::GenerateOptions;
+pub use parts::{
+    PART_FORMAT, PART_MANIFEST, PartManifest, PartSummary, ShardSpec, generate_part, merge_parts,
+    planned_chunks,
+};
 pub use shape::CurveFrame;
 pub use split::{Split, split_of};
 

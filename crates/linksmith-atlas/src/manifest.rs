@@ -71,6 +71,43 @@ pub struct JointStatistics {
 }
 
 impl JointStatistics {
+    /// Number of counters.
+    pub const COUNTERS: usize = 11;
+
+    /// The counters in field order.
+    pub fn counters(&self) -> [u64; Self::COUNTERS] {
+        [
+            self.topologies,
+            self.position_sets,
+            self.joint_samples,
+            self.unplaceable,
+            self.too_small,
+            self.near_circle,
+            self.invalid,
+            self.locked,
+            self.duplicates,
+            self.surplus,
+            self.accepted,
+        ]
+    }
+
+    /// Counters from their field-order array (the inverse of [`Self::counters`]).
+    pub fn from_counters(c: &[u64]) -> Self {
+        Self {
+            topologies: c[0],
+            position_sets: c[1],
+            joint_samples: c[2],
+            unplaceable: c[3],
+            too_small: c[4],
+            near_circle: c[5],
+            invalid: c[6],
+            locked: c[7],
+            duplicates: c[8],
+            surplus: c[9],
+            accepted: c[10],
+        }
+    }
+
     /// Adds another set of counters.
     pub fn add(&mut self, other: &JointStatistics) {
         self.topologies += other.topologies;
