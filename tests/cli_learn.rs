@@ -178,3 +178,53 @@ fn index_and_train_reject_bad_input() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn index_shards_merge_to_the_whole_index() {
+    let dir = tempfile::tempdir().unwrap();
+    let atlas = dir.path().join("atlas");
+    ok(
+        linksmith(&[
+            "atlas",
+            "generate",
+            "--count",
+            "9000",
+            "--joints",
+            "5..9",
+            "--out",
+            path(&atlas),
+        ]),
+        "atlas generation",
+    );
+    let index = |extra: &[&str]| {
+        let mut args = vec!["index", "--atlas", path(&atlas), "--json"];
+        args.extend_from_slice(extra);
+        linksmith(&args)
+    };
+    let whole = dir.path().join("whole");
+    ok(index(&["--out", path(&whole)]), "index");
+    let (one, two) = (dir.path().join("one"), dir.path().join("two"));
+    let output = ok(index(&["--shard", "2/2", "--out", path(&two)]), "shard 2");
+    let shard: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(shard["first_row"], 8192, "shards are whole batches");
+    assert_eq!(shard["count"], 9000 - 8192);
+    ok(index(&["--shard", "1/2", "--out", path(&one)]), "shard 1");
+    let merged = dir.path().join("merged");
+    ok(
+        index(&["--merge", path(&two), path(&one), "--out", path(&merged)]),
+        "merge",
+    );
+    for file in ["embeddings.bin", "index.json"] {
+        assert!(
+            std::fs::read(whole.join(file)).unwrap() == std::fs::read(merged.join(file)).unwrap(),
+            "{file} differs from the whole build"
+        );
+    }
+    // A missing shard, and a shard with no rows, are named.
+    let output = index(&["--merge", path(&two), "--out", path(&dir.path().join("x"))]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("gap"));
+    let output = index(&["--shard", "1/3", "--out", path(&dir.path().join("y"))]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("holds no rows"));
+}

@@ -46,6 +46,11 @@ def shard_command(binary, job, shard, shards, **kw):
         if kw.get("threads"):
             argv += ["--threads", str(kw["threads"])]
         return argv
+    if job == "index":
+        argv = [binary, "index", "--atlas", kw["atlas"], "--shard", spec, "--out", kw["part_dir"], "--json"]
+        if kw.get("model"):
+            argv += ["--model", kw["model"]]
+        return argv + list(kw.get("extra", []))
     if job == "eval":
         argv = [binary, "eval", "--suite", kw["suite"], "--shard", spec, "--json"]
         if kw.get("atlas"):
@@ -155,6 +160,33 @@ def run_atlas(count, seed, shards, out, address=None, binary=None, chunks=None, 
     return json.loads(merge.stdout)
 
 
+def run_index(atlas, shards, out=None, address=None, binary=None, model=None, extra=(), max_retries=3,
+              cpus_per_task=1, num_cpus=None, work=None, keep_parts=False):
+    """Builds the learned retriever's embedding index of `atlas` as `shards` Ray tasks
+    (`linksmith index --shard I/N`) and their merge (`index --merge`) into `out` (default:
+    where the retriever looks, inside the atlas). `extra` goes to every `linksmith index`
+    (e.g. --dtype, --source; give the merge the same)."""
+    binary = find_binary(binary)
+    atlas = os.path.abspath(atlas)
+    work = os.path.abspath(work or f"{atlas}.index-shards")
+    os.makedirs(work, exist_ok=True)
+    ray = _init_ray(address, num_cpus)
+    parts = [os.path.join(work, f"index-{i:05d}-of-{shards:05d}") for i in range(1, shards + 1)]
+    jobs = [(shard_command(binary, "index", i, shards, atlas=atlas, part_dir=parts[i - 1], model=model,
+                           extra=extra), None)
+            for i in range(1, shards + 1)]
+    _run_tasks(ray, jobs, "index shards", max_retries, cpus_per_task)
+    argv = [binary, "index", "--atlas", atlas, "--merge", *parts, "--json", *extra]
+    if model:
+        argv += ["--model", model]
+    if out:
+        argv += ["--out", os.path.abspath(out)]
+    merge = subprocess.run(argv, stdout=subprocess.PIPE, check=True)
+    if not keep_parts:
+        shutil.rmtree(work, ignore_errors=True)
+    return json.loads(merge.stdout)
+
+
 def run_eval(suite, shards, out, address=None, binary=None, atlas=None, extra=(), max_retries=3,
              cpus_per_task=1, num_cpus=None, work=None):
     """Evaluates `suite` as `shards` Ray tasks (`linksmith eval --shard I/N --json`) and writes
@@ -183,7 +215,8 @@ def main(argv):
     parser = argparse.ArgumentParser(prog="python -m linksmith_scale", description=__doc__)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--shards", type=int, required=True, help="Ray tasks, one per shard")
-    common.add_argument("--out", required=True)
+    common.add_argument("--out", help="the result (required for atlas and eval; for index, default: "
+                        "where the learned retriever looks)")
     common.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
     common.add_argument("--num-cpus", type=int, help="CPUs of the local Ray (default: all)")
     common.add_argument("--cpus-per-task", type=int, default=1,
@@ -199,6 +232,11 @@ def main(argv):
     atlas.add_argument("--chunks", type=int, help="chunks the parts share (linksmith's default)")
     atlas.add_argument("--joints", help="joint counts, e.g. 5..20")
     atlas.add_argument("--keep-parts", action="store_true")
+    ix = jobs.add_parser("index", parents=[common], help="build an embedding index as shards + merge",
+                         epilog="arguments after -- go to every `linksmith index` (e.g. --dtype f32)")
+    ix.add_argument("--atlas", required=True)
+    ix.add_argument("--model", help="model directory (default: the built-in model)")
+    ix.add_argument("--keep-parts", action="store_true")
     ev = jobs.add_parser("eval", parents=[common], help="evaluate a suite as shards + merge",
                          epilog="arguments after -- go to every `linksmith eval` (e.g. --preset fast)")
     ev.add_argument("--suite", required=True)
@@ -212,8 +250,13 @@ def main(argv):
         parser.error(f"--shards must be at least 1, got {args.shards}")
     common_kw = dict(address=args.address, binary=args.bin, max_retries=args.max_retries,
                      cpus_per_task=args.cpus_per_task, num_cpus=args.num_cpus, work=args.work)
+    if args.job in ("atlas", "eval") and not args.out:
+        parser.error(f"{args.job} needs --out")
     try:
-        if args.job == "atlas":
+        if args.job == "index":
+            print(json.dumps(run_index(args.atlas, args.shards, args.out, model=args.model, extra=extra,
+                                       keep_parts=args.keep_parts, **common_kw)))
+        elif args.job == "atlas":
             summary = run_atlas(args.count, args.seed, args.shards, args.out, chunks=args.chunks,
                                 joints=args.joints, keep_parts=args.keep_parts, **common_kw)
             print(json.dumps(summary))

@@ -16,8 +16,16 @@ ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared"
 BIN = os.environ.get("LINKSMITH_BIN", str(ROOT / "target" / "debug" / "linksmith"))
 
-pytest.importorskip("ray")
+# Under CI (.ci/run installs Ray and builds the binary) a missing piece fails the run.
+try:
+    import ray  # noqa: F401
+except ImportError:
+    if os.environ.get("CI"):
+        raise
+    pytest.skip("Ray is not installed (pip install ray)", allow_module_level=True)
 if not os.path.exists(BIN):
+    if os.environ.get("CI"):
+        raise FileNotFoundError(f"no linksmith binary at {BIN}")
     pytest.skip(f"no linksmith binary at {BIN} (set LINKSMITH_BIN)", allow_module_level=True)
 
 
@@ -109,7 +117,8 @@ def test_sharded_atlas_with_a_killed_worker_is_the_single_process_atlas(tmp_path
     assert not (tmp_path / "ray.parts").exists()
 
 
-@pytest.mark.skipif(not (SHARED / "benchmarks" / "micp8").is_dir(), reason="no ../shared/benchmarks")
+@pytest.mark.skipif(not (SHARED / "benchmarks" / "micp8").is_dir() and not os.environ.get("CI"),
+                    reason="no ../shared/benchmarks")
 def test_sharded_eval_with_a_killed_worker_merges_to_the_single_process_summary(tmp_path):
     atlas = tmp_path / "atlas"
     subprocess.run([BIN, "atlas", "generate", "--count", "20000", "--seed", "3", "--out", str(atlas)],

@@ -4,7 +4,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use linksmith_app::retrievers::{build_index_with_progress, load_model};
+use linksmith_app::retrievers::{
+    build_index_shard, build_index_with_progress, load_model, merge_index_shards,
+};
+use linksmith_atlas::ShardSpec;
 use linksmith_learn::index::{IndexOptions, default_index_dir};
 use linksmith_learn::{IndexDtype, IndexSource};
 
@@ -32,6 +35,14 @@ pub struct Args {
     /// give it to `synth --index`).
     #[arg(long, default_value = "curve")]
     source: IndexSource,
+    /// Embed only shard I of N (1-based) of the atlas's rows (whole batches of 8192) into
+    /// --out (required with it); `index --merge` joins the shards.
+    #[arg(long, value_name = "I/N", requires = "out")]
+    shard: Option<ShardSpec>,
+    /// Join index shards (`index --shard I/N --out SHARD`, any order) into --out (default:
+    /// where the learned retriever looks); the bytes one whole `index` writes.
+    #[arg(long, num_args = 1.., value_name = "SHARD", conflicts_with = "shard")]
+    merge: Vec<PathBuf>,
     /// Print a summary as JSON.
     #[arg(long)]
     json: bool,
@@ -48,34 +59,43 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|| default_index_dir(atlas.dir(), &model.fingerprint, args.source));
     let started = Instant::now();
     let bars = Bars::default();
-    build_index_with_progress(
-        &atlas,
-        &model,
-        &out,
-        IndexOptions {
-            dtype: args.dtype,
-            source: args.source,
-        },
-        &|event| bars.draw(event),
-        cancel_flag(),
-    )
-    .with_context(|| format!("cannot build the index in {}", out.display()))?;
+    let options = IndexOptions {
+        dtype: args.dtype,
+        source: args.source,
+    };
+    let draw = |event| bars.draw(event);
+    let built = if !args.merge.is_empty() {
+        merge_index_shards(&args.merge, &out, &draw)
+    } else if let Some(shard) = args.shard {
+        build_index_shard(&atlas, &model, &out, options, shard, &draw, cancel_flag())
+    } else {
+        build_index_with_progress(&atlas, &model, &out, options, &draw, cancel_flag())
+    };
     bars.finish();
+    built.with_context(|| format!("cannot build the index in {}", out.display()))?;
     let seconds = started.elapsed().as_secs_f64();
+    let rows = match args.shard {
+        Some(shard) => linksmith_learn::index::shard_rows(atlas.len(), shard),
+        None => 0..atlas.len(),
+    };
     eprintln!(
-        "indexed {} mechanisms in {seconds:.1} s into {}",
-        atlas.len(),
+        "indexed {} mechanisms (rows {}..{}) in {seconds:.1} s into {}",
+        rows.len(),
+        rows.start,
+        rows.end,
         out.display()
     );
     if args.json {
         print_json(&serde_json::json!({
             "index": out,
-            "count": atlas.len(),
+            "count": rows.len(),
+            "first_row": rows.start,
+            "shard": args.shard.map(|s| s.to_string()),
             "dim": model.encoder.dim(),
             "dtype": args.dtype,
             "source": args.source,
             "seconds": seconds,
-            "seconds_per_million": seconds * 1e6 / atlas.len().max(1) as f64,
+            "seconds_per_million": seconds * 1e6 / rows.len().max(1) as f64,
         }))?;
     }
     Ok(())

@@ -156,6 +156,7 @@ impl Retrievers {
                     &model,
                     &dir,
                     IndexOptions::default(),
+                    None,
                     progress,
                     cancel,
                 )?;
@@ -182,7 +183,7 @@ pub fn build_index_with_progress(
     cancel: &AtomicBool,
 ) -> anyhow::Result<()> {
     let _lock = lock_index_dir(dir, progress)?;
-    build_unlocked(atlas, model, dir, options, progress, cancel)
+    build_unlocked(atlas, model, dir, options, None, progress, cancel)
 }
 
 /// The lock of an index directory ([`linksmith_atlas::DirLock`]), with a note while waiting.
@@ -205,12 +206,19 @@ fn build_unlocked(
     model: &LoadedModel,
     dir: &Path,
     options: IndexOptions,
+    shard: Option<linksmith_atlas::ShardSpec>,
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &AtomicBool,
 ) -> anyhow::Result<()> {
+    let rows = shard.map_or(atlas.len(), |s| {
+        linksmith_learn::index::shard_rows(atlas.len(), s).len()
+    });
     progress(Progress::Stage {
-        name: "index".into(),
-        total: atlas.len(),
+        name: match shard {
+            Some(s) => format!("index shard {s}"),
+            None => "index".into(),
+        },
+        total: rows,
     });
     let total = RunningTotal::new(progress);
     let on_done = |done: usize| total.reach(done);
@@ -220,8 +228,41 @@ fn build_unlocked(
         &model.fingerprint,
         dir,
         options,
+        shard,
         &on_done,
         cancel,
     )?;
     Ok(())
+}
+
+/// Embeds shard `shard` of the atlas's rows into the index shard `dir` (under its lock), for
+/// [`merge_index_shards`] to join: the work of `index --shard I/N` on one machine.
+pub fn build_index_shard(
+    atlas: &Atlas,
+    model: &LoadedModel,
+    dir: &Path,
+    options: IndexOptions,
+    shard: linksmith_atlas::ShardSpec,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<()> {
+    let _lock = lock_index_dir(dir, progress)?;
+    build_unlocked(atlas, model, dir, options, Some(shard), progress, cancel)
+}
+
+/// Joins index shards into the index `dir` (under its lock): the bytes one
+/// `build_index_with_progress` writes ([`linksmith_learn::index::merge_indexes`]).
+pub fn merge_index_shards(
+    parts: &[PathBuf],
+    dir: &Path,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> anyhow::Result<()> {
+    let _lock = lock_index_dir(dir, progress)?;
+    linksmith_learn::index::merge_indexes(parts, dir).with_context(|| {
+        format!(
+            "cannot merge {} index shards into {}",
+            parts.len(),
+            dir.display()
+        )
+    })
 }

@@ -101,6 +101,10 @@ pub struct IndexHeader {
     /// What the rows embed.
     #[serde(default)]
     pub source: IndexSource,
+    /// Atlas index of the first row: 0 for a whole index, the start of its rows for a
+    /// shard of one (`index --shard I/N`, joined by [`merge_indexes`]).
+    #[serde(default)]
+    pub first_row: usize,
 }
 
 /// Where the index of `model_fingerprint` (rows of `source`) for the atlas in `atlas_dir`
@@ -200,37 +204,56 @@ pub struct IndexOptions {
 /// Rows embedded per batch when building an index.
 const BUILD_CHUNK: usize = 8192;
 
+/// The atlas rows of shard `shard` of an index over `atlas_len` mechanisms: whole build
+/// batches, so a shard's rows are embedded in the very batches a whole build uses (and come
+/// out bit for bit the same).
+pub fn shard_rows(atlas_len: usize, shard: linksmith_atlas::ShardSpec) -> std::ops::Range<usize> {
+    let batches = shard.range(atlas_len.div_ceil(BUILD_CHUNK));
+    (batches.start * BUILD_CHUNK).min(atlas_len)..(batches.end * BUILD_CHUNK).min(atlas_len)
+}
+
 /// Embeds every mechanism of `atlas` with `encoder` into an index in `dir` (published
-/// atomically at the end). `progress` gets the rows done so far; `cancel` stops early
-/// with an error and no index.
+/// atomically at the end); with `shard`, only that shard's rows ([`shard_rows`]).
+/// `progress` gets the rows done so far; `cancel` stops early with an error and no index.
+#[allow(clippy::too_many_arguments)]
 pub fn build_index(
     atlas: &linksmith_atlas::Atlas,
     encoder: &crate::Encoder,
     fingerprint: &str,
     dir: &Path,
     options: IndexOptions,
+    shard: Option<linksmith_atlas::ShardSpec>,
     progress: &dyn Fn(usize),
     cancel: &std::sync::atomic::AtomicBool,
 ) -> Result<()> {
     let IndexOptions { dtype, source } = options;
+    let rows = shard.map_or(0..atlas.len(), |s| shard_rows(atlas.len(), s));
+    if rows.is_empty() {
+        return Err(Error::Index(format!(
+            "shard {} of an index of {} mechanisms holds no rows (batches of {BUILD_CHUNK}): use fewer shards",
+            shard.map(|s| s.to_string()).unwrap_or_default(),
+            atlas.len()
+        )));
+    }
     let header = IndexHeader {
         format: FORMAT.into(),
         format_version: FORMAT_VERSION,
-        count: atlas.len(),
+        count: rows.len(),
         dim: encoder.dim(),
         dtype,
         model_fingerprint: fingerprint.to_string(),
         atlas_count: atlas.len(),
         source,
+        first_row: rows.start,
     };
     let mut writer = IndexWriter::create(dir, header)?;
-    let mut done = 0;
-    while done < atlas.len() {
+    let mut done = rows.start;
+    while done < rows.end {
         if cancel.load(std::sync::atomic::Ordering::Relaxed) {
             let _ = std::fs::remove_file(&writer.tmp);
             return Err(Error::Index("cancelled; no index was written".into()));
         }
-        let end = (done + BUILD_CHUNK).min(atlas.len());
+        let end = (done + BUILD_CHUNK).min(rows.end);
         let rows: Vec<usize> = (done..end).collect();
         let embeddings = match source {
             IndexSource::Mechanism => encoder.embed_mechanisms(atlas, &rows),
@@ -244,7 +267,76 @@ pub fn build_index(
         };
         writer.push(&embeddings)?;
         done = end;
-        progress(done);
+        progress(done - writer.header.first_row);
+    }
+    writer.finish()
+}
+
+/// Joins index shards (`build_index` with a shard each, given in any order) into one index
+/// in `dir`: the bytes a whole build writes. The shards must be of one model, atlas, dtype
+/// and source, and cover the atlas's rows exactly once.
+pub fn merge_indexes(parts: &[PathBuf], dir: &Path) -> Result<()> {
+    let mut opened = parts
+        .iter()
+        .map(|p| EmbeddingIndex::open(p).map(|i| (p.clone(), i)))
+        .collect::<Result<Vec<_>>>()?;
+    opened.sort_by_key(|(_, i)| i.header.first_row);
+    let Some((first_dir, first)) = opened.first() else {
+        return Err(Error::Index("no index shards were given to merge".into()));
+    };
+    let base = first.header.clone();
+    let mut next = 0;
+    for (path, index) in &opened {
+        let h = &index.header;
+        let same = IndexHeader {
+            count: base.count,
+            first_row: base.first_row,
+            ..h.clone()
+        };
+        if same != base {
+            return Err(Error::Index(format!(
+                "{}: a shard of another index than {} (model {}, atlas of {}, {:?}, {:?}; against model {}, atlas of {}, {:?}, {:?})",
+                path.display(),
+                first_dir.display(),
+                h.model_fingerprint,
+                h.atlas_count,
+                h.dtype,
+                h.source,
+                base.model_fingerprint,
+                base.atlas_count,
+                base.dtype,
+                base.source
+            )));
+        }
+        if h.first_row != next {
+            return Err(Error::Index(format!(
+                "{}: starts at row {}, but the shards before it end at row {next} ({}): give every shard once",
+                path.display(),
+                h.first_row,
+                if h.first_row < next { "overlap" } else { "gap" }
+            )));
+        }
+        next += h.count;
+    }
+    if next != base.atlas_count {
+        return Err(Error::Index(format!(
+            "the shards cover rows 0..{next} of an atlas of {}: a shard is missing",
+            base.atlas_count
+        )));
+    }
+    let header = IndexHeader {
+        count: base.atlas_count,
+        first_row: 0,
+        ..base
+    };
+    let mut writer = IndexWriter::create(dir, header)?;
+    for (_, index) in &opened {
+        use std::io::Write;
+        writer
+            .file
+            .write_all(index.bytes())
+            .map_err(|e| Error::io(&writer.tmp, e))?;
+        writer.written += index.header.count;
     }
     writer.finish()
 }
@@ -333,6 +425,7 @@ impl EmbeddingIndex {
                 model_fingerprint: String::new(),
                 atlas_count: count,
                 source: IndexSource::Mechanism,
+                first_row: 0,
             },
             storage: Storage::Owned(bytes),
         }

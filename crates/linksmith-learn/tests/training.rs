@@ -119,6 +119,7 @@ fn tiny_model_retrieves_its_training_curves_and_checkpoints_round_trip() {
             dtype: IndexDtype::F32,
             source: IndexSource::Mechanism,
         },
+        None,
         &|_| {},
         &AtomicBool::new(false),
     )
