@@ -620,6 +620,56 @@ mod tests {
     }
 
     #[test]
+    fn merged_shards_are_the_whole_index_and_bad_sets_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let dim = 4;
+        let rows = random_rows(100, dim, 9);
+        let write = |name: &str, first: usize, count: usize, dim: usize| {
+            let header = IndexHeader {
+                format: FORMAT.into(),
+                format_version: FORMAT_VERSION,
+                count,
+                dim,
+                dtype: IndexDtype::F16,
+                model_fingerprint: "m".into(),
+                atlas_count: 100,
+                source: IndexSource::Curve,
+                first_row: first,
+            };
+            let path = dir.path().join(name);
+            let mut w = IndexWriter::create(&path, header).unwrap();
+            w.push(&rows[first * dim..(first + count) * dim]).unwrap();
+            w.finish().unwrap();
+            path
+        };
+        let whole = write("whole", 0, 100, dim);
+        let (a, b, c) = (
+            write("a", 0, 30, dim),
+            write("b", 30, 50, dim),
+            write("c", 80, 20, dim),
+        );
+        let merged = dir.path().join("merged");
+        merge_indexes(&[c.clone(), a.clone(), b.clone()], &merged).unwrap();
+        for file in [MATRIX_FILE, HEADER_FILE] {
+            assert_eq!(
+                std::fs::read(whole.join(file)).unwrap(),
+                std::fs::read(merged.join(file)).unwrap(),
+                "{file}"
+            );
+        }
+        let message = |parts: &[PathBuf]| {
+            merge_indexes(parts, &dir.path().join("bad"))
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(message(&[a.clone(), c.clone()]).contains("gap"));
+        assert!(message(&[a.clone(), a.clone(), b.clone(), c.clone()]).contains("overlap"));
+        assert!(message(&[a.clone(), b.clone()]).contains("missing"));
+        let other = write("other", 80, 20, 2);
+        assert!(message(&[a, b, other]).contains("another index"));
+    }
+
+    #[test]
     fn written_index_round_trips_and_rejects_truncation() {
         let dir = tempfile::tempdir().unwrap();
         let dim = 8;
@@ -633,6 +683,7 @@ mod tests {
             model_fingerprint: "x".into(),
             atlas_count: 100,
             source: IndexSource::Curve,
+            first_row: 0,
         };
         let mut w = IndexWriter::create(dir.path(), header).unwrap();
         w.push(&rows[..50 * dim]).unwrap();
