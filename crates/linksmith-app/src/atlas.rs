@@ -71,6 +71,18 @@ impl fmt::Display for JointRange {
     }
 }
 
+/// The generator waits for the directory's lock in silence: say why nothing happens.
+fn note_if_locked(dir: &Path, progress: &(dyn Fn(Progress) + Sync)) -> linksmith_atlas::Result<()> {
+    if linksmith_atlas::DirLock::try_acquire(dir)?.is_none() {
+        progress(Progress::Note(format!(
+            "another process is writing the atlas {}; waiting for it to finish (lock {})",
+            dir.display(),
+            linksmith_atlas::lock_path(dir).display()
+        )));
+    }
+    Ok(())
+}
+
 /// Generates (or resumes) an atlas in `dir`: a stage named "atlas" over `options.count`
 /// mechanisms, with the rate as the value "mechanisms/s".
 pub fn generate_atlas(
@@ -79,14 +91,7 @@ pub fn generate_atlas(
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &AtomicBool,
 ) -> linksmith_atlas::Result<GenerateSummary> {
-    // The generator waits for the directory's lock in silence: say why nothing happens.
-    if linksmith_atlas::DirLock::try_acquire(dir)?.is_none() {
-        progress(Progress::Note(format!(
-            "another process is writing the atlas {}; waiting for it to finish (lock {})",
-            dir.display(),
-            linksmith_atlas::lock_path(dir).display()
-        )));
-    }
+    note_if_locked(dir, progress)?;
     progress(Progress::Stage {
         name: "atlas".into(),
         total: options.count,
@@ -136,13 +141,7 @@ pub fn merge_atlas_parts(
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &AtomicBool,
 ) -> linksmith_atlas::Result<GenerateSummary> {
-    if linksmith_atlas::DirLock::try_acquire(dir)?.is_none() {
-        progress(Progress::Note(format!(
-            "another process is writing the atlas {}; waiting for it to finish (lock {})",
-            dir.display(),
-            linksmith_atlas::lock_path(dir).display()
-        )));
-    }
+    note_if_locked(dir, progress)?;
     progress(Progress::Note(format!(
         "verifying the checksums of {} parts",
         parts.len()

@@ -5,6 +5,9 @@
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+mod common;
+
+use common::snapshot;
 use linksmith_atlas::{Atlas, Error, GenerateOptions, Split, generate};
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 
@@ -25,25 +28,6 @@ fn run(dir: &Path, options: &GenerateOptions, threads: usize) -> linksmith_atlas
         .unwrap();
     pool.install(|| generate(dir, options, &|_| {}, &AtomicBool::new(false)))
         .map(|_| ())
-}
-
-/// Every file of an atlas directory, by relative path, with its bytes.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut files = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else {
-                let name = path.strip_prefix(dir).unwrap().display().to_string();
-                files.push((name, std::fs::read(&path).unwrap()));
-            }
-        }
-    }
-    files.sort();
-    files
 }
 
 #[test]

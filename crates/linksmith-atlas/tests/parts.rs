@@ -5,6 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
+mod common;
+
+use common::snapshot;
 use linksmith_atlas::{
     Error, GenerateOptions, ShardSpec, generate, generate_part, merge_parts, planned_chunks,
 };
@@ -17,24 +20,6 @@ fn options(count: usize) -> GenerateOptions {
         chunks_per_shard: 2,
         ..GenerateOptions::default()
     }
-}
-
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut files = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else {
-                let name = path.strip_prefix(dir).unwrap().display().to_string();
-                files.push((name, std::fs::read(&path).unwrap()));
-            }
-        }
-    }
-    files.sort();
-    files
 }
 
 fn assert_same(a: &Path, b: &Path) {
