@@ -99,13 +99,14 @@ impl fmt::Display for ShardSpec {
 }
 
 /// Chunks the parts of a `count`-mechanism atlas cover by default: the nominal
-/// `count / CHUNK_SIZE` times a margin for near-duplicates, which grow with the atlas (the
-/// default options needed 1.2x the nominal chunks at 20k mechanisms, 1.35x at 200k and 1.55x
-/// at 1M; the margin is 1.3x, 1.5x and 1.64x there, and 0.2 more per tenfold size).
+/// `count / CHUNK_SIZE` times a margin for near-duplicates, which grow with the atlas. The
+/// default options needed 1.20x the nominal chunks at 20k mechanisms, 1.35x at 200k, 1.55x
+/// at 1M and 2.05x at 10M: the excess grows as `count^0.28`, and the plan is
+/// `1 + 0.6 (count / 1M)^0.28` (1.20x, 1.38x, 1.60x, 2.14x there), plus 2 chunks.
 pub fn planned_chunks(count: usize) -> u64 {
     let nominal = count.div_ceil(CHUNK_SIZE) as f64;
-    let tenfolds = (count.max(20_000) as f64 / 20_000.0).log10();
-    (nominal * (1.3 + 0.2 * tenfolds)).ceil() as u64 + 2
+    let excess = 0.6 * (count as f64 / 1e6).powf(0.28);
+    (nominal * (1.0 + excess)).ceil() as u64 + 2
 }
 
 /// The manifest of a part (`part.json`).

@@ -192,8 +192,13 @@ fn shard_specs_parse_and_cover_their_range() {
             assert_eq!(next, total);
         }
     }
-    // The default plan covers what the default options needed at 20k, 200k and 1M.
-    for (count, needed) in [(20_000, 24), (200_000, 264), (1_000_000, 1514)] {
+    // The default plan covers what the default options needed at 20k, 200k, 1M and 10M.
+    for (count, needed) in [
+        (20_000, 24),
+        (200_000, 264),
+        (1_000_000, 1514),
+        (10_000_000, 19_973),
+    ] {
         assert!(planned_chunks(count) >= needed, "{count}");
     }
 }
