@@ -139,16 +139,26 @@ def _run_tasks(ray, jobs, label, max_retries, cpus_per_task):
     return results
 
 
+def _start(binary, work, address, num_cpus):
+    """The binary, the shards' work directory (created) and a connected Ray."""
+    binary = find_binary(binary)
+    os.makedirs(work, exist_ok=True)
+    return binary, _init_ray(address, num_cpus)
+
+
+def _shard_paths(work, stem, shards, suffix=""):
+    """Where shard i of `shards` writes: `WORK/STEM-0000i-of-0000N[SUFFIX]`."""
+    return [os.path.join(work, f"{stem}-{i:05d}-of-{shards:05d}{suffix}") for i in range(1, shards + 1)]
+
+
 def run_atlas(count, seed, shards, out, address=None, binary=None, chunks=None, joints=None,
               max_retries=3, cpus_per_task=1, num_cpus=None, work=None, keep_parts=False):
     """Generates the atlas `linksmith atlas generate --count COUNT --seed SEED --out OUT`
     writes, as `shards` Ray tasks and a merge. Returns the merge's JSON summary."""
-    binary = find_binary(binary)
     out = os.path.abspath(out)
     work = os.path.abspath(work or f"{out}.parts")
-    os.makedirs(work, exist_ok=True)
-    ray = _init_ray(address, num_cpus)
-    parts = [os.path.join(work, f"part-{i:05d}-of-{shards:05d}") for i in range(1, shards + 1)]
+    binary, ray = _start(binary, work, address, num_cpus)
+    parts = _shard_paths(work, "part", shards)
     jobs = [(shard_command(binary, "atlas", i, shards, count=count, seed=seed, part_dir=parts[i - 1],
                            chunks=chunks, joints=joints, threads=cpus_per_task), None)
             for i in range(1, shards + 1)]
@@ -166,12 +176,10 @@ def run_index(atlas, shards, out=None, address=None, binary=None, model=None, ex
     (`linksmith index --shard I/N`) and their merge (`index --merge`) into `out` (default:
     where the retriever looks, inside the atlas). `extra` goes to every `linksmith index`
     (e.g. --dtype, --source; give the merge the same)."""
-    binary = find_binary(binary)
     atlas = os.path.abspath(atlas)
     work = os.path.abspath(work or f"{atlas}.index-shards")
-    os.makedirs(work, exist_ok=True)
-    ray = _init_ray(address, num_cpus)
-    parts = [os.path.join(work, f"index-{i:05d}-of-{shards:05d}") for i in range(1, shards + 1)]
+    binary, ray = _start(binary, work, address, num_cpus)
+    parts = _shard_paths(work, "index", shards)
     jobs = [(shard_command(binary, "index", i, shards, atlas=atlas, part_dir=parts[i - 1], model=model,
                            extra=extra), None)
             for i in range(1, shards + 1)]
@@ -192,12 +200,10 @@ def run_eval(suite, shards, out, address=None, binary=None, atlas=None, extra=()
     """Evaluates `suite` as `shards` Ray tasks (`linksmith eval --shard I/N --json`) and writes
     the merged lines (`eval --merge`: every curve in suite order, each sweep's summary) to
     `out`. Returns the summary lines."""
-    binary = find_binary(binary)
     out = os.path.abspath(out)
     work = os.path.abspath(work or f"{out}.shards")
-    os.makedirs(work, exist_ok=True)
-    ray = _init_ray(address, num_cpus)
-    files = [os.path.join(work, f"eval-{i:05d}-of-{shards:05d}.jsonl") for i in range(1, shards + 1)]
+    binary, ray = _start(binary, work, address, num_cpus)
+    files = _shard_paths(work, "eval", shards, ".jsonl")
     jobs = [(shard_command(binary, "eval", i, shards, suite=suite, atlas=atlas, extra=extra), files[i - 1])
             for i in range(1, shards + 1)]
     _run_tasks(ray, jobs, "eval shards", max_retries, cpus_per_task)

@@ -1,5 +1,6 @@
 """The Ray driver on a local Ray with 2 CPUs: a 4-shard atlas and a 4-shard eval, each with one
-worker killed mid-shard, give exactly what a single `linksmith` process gives."""
+worker killed mid-shard, and a 3-shard embedding index give exactly what a single `linksmith`
+process gives."""
 
 import json
 import os
@@ -143,3 +144,18 @@ def test_sharded_eval_with_a_killed_worker_merges_to_the_single_process_summary(
     merged = lines(merged_file.read_text())
     assert len(expected) == 9 and expected[-1]["summary"] is True
     assert merged == expected
+
+
+def test_sharded_index_is_the_whole_index(tmp_path):
+    atlas = tmp_path / "atlas"
+    subprocess.run([BIN, "atlas", "generate", "--count", "20000", "--seed", "3", "--out", str(atlas)],
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    whole = tmp_path / "whole"
+    subprocess.run([BIN, "index", "--atlas", str(atlas), "--out", str(whole)], check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = driver("index", "--atlas", str(atlas), "--shards", "3", "--out", str(tmp_path / "merged"))
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err.decode()[-3000:]
+    assert json.loads(out.decode().strip().splitlines()[-1])["count"] == 20000
+    assert snapshot(whole) == snapshot(tmp_path / "merged")
+    assert not (tmp_path / "atlas.index-shards").exists()
