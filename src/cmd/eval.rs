@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use linksmith_app::eval::{
-    CurveOutcome, EvalEvent, EvalOptions, Suite, SummaryLine, SweepSummary, evaluate, load_suite,
-    merge_eval_lines,
+    CurveOutcome, EvalEvent, EvalOptions, Suite, SweepSummary, evaluate, load_suite,
+    merge_eval_files,
 };
 use linksmith_atlas::ShardSpec;
 
@@ -110,9 +110,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// One sweep's summary line.
 fn print_summary(args: &Args, suite: &Suite, summary: &SweepSummary) -> anyhow::Result<()> {
     if args.json {
-        print_json(&summary.json_line(suite))
+        print_json(&summary.json_line(&suite.name))
     } else {
-        outln!("{}", summary.text_line(suite))
+        outln!("{}", summary.text_line(&suite.name, Some(suite.normalised)))
     }
 }
 
@@ -155,47 +155,15 @@ fn print_curve(
 
 /// `eval --merge`: the shards' lines joined (see [`merge_eval_lines`]).
 fn run_merge(args: &Args) -> anyhow::Result<()> {
-    let mut lines = Vec::new();
-    for path in &args.merge {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read eval lines {}", path.display()))?;
-        for (k, line) in text.lines().enumerate() {
-            if line.trim().is_empty() {
-                continue;
-            }
-            let source = format!("{}:{}", path.display(), k + 1);
-            let value: serde_json::Value =
-                serde_json::from_str(line).with_context(|| format!("{source}: not a JSON line"))?;
-            lines.push((source, value));
-        }
-    }
-    for sweep in merge_eval_lines(&lines)? {
-        let summary = SummaryLine {
-            suite: &sweep.suite,
-            summary: true,
-            sweep: &sweep.summary,
-        };
+    for sweep in merge_eval_files(&args.merge)? {
+        let summary = sweep.summary.json_line(&sweep.suite);
         if args.json {
             for line in &sweep.curves {
                 print_json(line)?;
             }
             print_json(&summary)?;
         } else {
-            outln!(
-                "{}: {} curves, {} failed, mean CD {:.6} ± {:.6}, mean OD {:.6} ± {:.6}{}",
-                sweep.suite,
-                sweep.summary.curves + sweep.summary.failed,
-                sweep.summary.failed,
-                sweep.summary.mean_cd,
-                sweep.summary.sd_cd,
-                sweep.summary.mean_od,
-                sweep.summary.sd_od,
-                sweep
-                    .summary
-                    .max_joints
-                    .map(|n| format!(", at most {n} joints"))
-                    .unwrap_or_default()
-            )?;
+            outln!("{}", sweep.summary.text_line(&sweep.suite, None))?;
         }
     }
     Ok(())

@@ -83,6 +83,21 @@ fn note_if_locked(dir: &Path, progress: &(dyn Fn(Progress) + Sync)) -> linksmith
     Ok(())
 }
 
+/// The generator's reports as `Advance` events up to its done count, with its rate as the
+/// value "mechanisms/s".
+fn generation_events(
+    progress: &(dyn Fn(Progress) + Sync),
+) -> impl Fn(linksmith_atlas::GenerateProgress) + '_ {
+    let total = RunningTotal::new(progress);
+    move |event| {
+        total.reach(event.done);
+        progress(Progress::Value {
+            name: "mechanisms/s".into(),
+            value: event.rate(),
+        });
+    }
+}
+
 /// Generates (or resumes) an atlas in `dir`: a stage named "atlas" over `options.count`
 /// mechanisms, with the rate as the value "mechanisms/s".
 pub fn generate_atlas(
@@ -96,14 +111,7 @@ pub fn generate_atlas(
         name: "atlas".into(),
         total: options.count,
     });
-    let total = RunningTotal::new(progress);
-    let on_event = |event: linksmith_atlas::GenerateProgress| {
-        total.reach(event.done);
-        progress(Progress::Value {
-            name: "mechanisms/s".into(),
-            value: event.rate(),
-        });
-    };
+    let on_event = generation_events(progress);
     linksmith_atlas::generate(dir, options, &on_event, cancel)
 }
 
@@ -122,14 +130,7 @@ pub fn generate_atlas_part(
         name: format!("atlas part {shard}"),
         total: shard.range(planned as usize).len() * linksmith_atlas::CHUNK_SIZE,
     });
-    let total = RunningTotal::new(progress);
-    let on_event = |event: linksmith_atlas::GenerateProgress| {
-        total.reach(event.done);
-        progress(Progress::Value {
-            name: "mechanisms/s".into(),
-            value: event.rate(),
-        });
-    };
+    let on_event = generation_events(progress);
     linksmith_atlas::generate_part(dir, options, shard, Some(planned), &on_event, cancel)
 }
 

@@ -382,30 +382,30 @@ impl CurveOutcome {
 }
 
 impl SweepSummary {
-    /// The summary's JSON line.
-    pub fn json_line<'a>(&'a self, suite: &'a Suite) -> SummaryLine<'a> {
+    /// The summary's JSON line for the suite named `suite`.
+    pub fn json_line<'a>(&'a self, suite: &'a str) -> SummaryLine<'a> {
         SummaryLine {
-            suite: &suite.name,
+            suite,
             summary: true,
             sweep: self,
         }
     }
 
-    /// The summary as one line of text.
-    pub fn text_line(&self, suite: &Suite) -> String {
+    /// The summary as one line of text for the suite named `suite`, saying how it is scored
+    /// when `normalised` is known.
+    pub fn text_line(&self, suite: &str, normalised: Option<bool>) -> String {
+        let scale = match normalised {
+            Some(true) => " normalised by RMS radius",
+            Some(false) => " original scale",
+            None => "",
+        };
         format!(
-            "mean CD {:.6} ± {:.6}, mean OD {:.6} ± {:.6} over {} curves ({} {}){}; median {:.2} s per curve; {} failed",
+            "mean CD {:.6} ± {:.6}, mean OD {:.6} ± {:.6} over {} curves ({suite}{scale}){}; median {:.2} s per curve; {} failed",
             self.mean_cd,
             self.sd_cd,
             self.mean_od,
             self.sd_od,
             self.curves,
-            suite.name,
-            if suite.normalised {
-                "normalised by RMS radius"
-            } else {
-                "original scale"
-            },
             self.max_joints
                 .map(|n| format!(", at most {n} joints"))
                 .unwrap_or_default(),
@@ -561,6 +561,26 @@ pub struct MergedSweep {
     pub summary: SweepSummary,
     /// Every curve's line (solved or failed), in suite order, as the shards wrote it.
     pub curves: Vec<serde_json::Value>,
+}
+
+/// Reads the `eval --json` output files of an evaluation's shards and joins their lines
+/// ([`merge_eval_lines`]); errors name the file and line.
+pub fn merge_eval_files(paths: &[PathBuf]) -> anyhow::Result<Vec<MergedSweep>> {
+    let mut lines = Vec::new();
+    for path in paths {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read eval lines {}", path.display()))?;
+        for (k, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let source = format!("{}:{}", path.display(), k + 1);
+            let value: serde_json::Value =
+                serde_json::from_str(line).with_context(|| format!("{source}: not a JSON line"))?;
+            lines.push((source, value));
+        }
+    }
+    merge_eval_lines(&lines)
 }
 
 /// Joins the `eval --json` lines of the shards of one evaluation (`eval --shard I/N`, in

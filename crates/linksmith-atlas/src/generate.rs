@@ -262,18 +262,17 @@ pub(crate) fn run_generation(
             let outputs: Vec<ChunkOutput> = jobs
                 .par_iter()
                 .map_init(Worker::default, |worker, &(c, len)| {
-                    match parts.filter(|_| len == CHUNK_SIZE) {
-                        Some(parts) => match parts.chunk(c) {
-                            Some(read) => {
-                                from_parts.fetch_add(1, Ordering::Relaxed);
-                                read
-                            }
-                            None => Ok(plan.chunk(c, len, worker)),
-                        },
-                        None => Ok(plan.chunk(c, len, worker)),
+                    // A cut chunk is a prefix of the whole one, but its counters are not.
+                    let read = parts.filter(|_| len == CHUNK_SIZE).and_then(|p| p.chunk(c));
+                    match read {
+                        Some(output) => {
+                            from_parts.fetch_add(1, Ordering::Relaxed);
+                            output
+                        }
+                        None => plan.chunk(c, len, worker),
                     }
                 })
-                .collect::<Result<_>>()?;
+                .collect();
             for (&(c, len), output) in jobs.iter().zip(outputs) {
                 let written_before = writer.count;
                 let mut prefix_stats = output.stats;

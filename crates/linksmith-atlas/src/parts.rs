@@ -221,18 +221,29 @@ pub fn generate_part(
         }
         return Err(Error::io(dir, e));
     }
-    let mechanisms = (chunks[1] - chunks[0]) as usize * CHUNK_SIZE;
-    let seconds = start.elapsed().as_secs_f64();
-    Ok(PartSummary {
-        dir: dir.to_path_buf(),
-        shard,
-        chunks,
-        mechanisms,
-        bytes: manifest.files.values().map(|f| f.bytes).sum(),
-        seconds,
-        mechanisms_per_s: mechanisms as f64 / seconds.max(1e-9),
-        already_complete: false,
-    })
+    Ok(PartSummary::new(
+        dir,
+        &manifest,
+        Some(start.elapsed().as_secs_f64()),
+    ))
+}
+
+impl PartSummary {
+    /// The summary of the part `manifest` at `dir`, written in `seconds` (`None`: found
+    /// complete and kept).
+    fn new(dir: &Path, manifest: &PartManifest, seconds: Option<f64>) -> Self {
+        let mechanisms = (manifest.chunks[1] - manifest.chunks[0]) as usize * manifest.chunk_size;
+        Self {
+            dir: dir.to_path_buf(),
+            shard: manifest.shard,
+            chunks: manifest.chunks,
+            mechanisms,
+            bytes: manifest.files.values().map(|f| f.bytes).sum(),
+            seconds: seconds.unwrap_or(0.0),
+            mechanisms_per_s: seconds.map_or(0.0, |s| mechanisms as f64 / s.max(1e-9)),
+            already_complete: seconds.is_none(),
+        }
+    }
 }
 
 /// The summary of a complete part of the same job at `dir`, `None` if nothing is there; an
@@ -262,16 +273,7 @@ fn existing_part(dir: &Path, wanted: &PartManifest) -> Result<Option<PartSummary
             ),
         });
     }
-    Ok(Some(PartSummary {
-        dir: dir.to_path_buf(),
-        shard: found.shard,
-        chunks: found.chunks,
-        mechanisms: (found.chunks[1] - found.chunks[0]) as usize * found.chunk_size,
-        bytes: found.files.values().map(|f| f.bytes).sum(),
-        seconds: 0.0,
-        mechanisms_per_s: 0.0,
-        already_complete: true,
-    }))
+    Ok(Some(PartSummary::new(dir, &found, None)))
 }
 
 fn read_part_manifest(path: &Path) -> Result<PartManifest> {
@@ -419,11 +421,11 @@ impl PartSet {
         self.parts.first().map(|p| &p.manifest.options)
     }
 
-    /// Chunk `c` whole, if a part holds it.
-    pub(crate) fn chunk(&self, c: u64) -> Option<Result<ChunkOutput>> {
+    /// Chunk `c` whole, if a part holds it (the parts were verified when opened).
+    pub(crate) fn chunk(&self, c: u64) -> Option<ChunkOutput> {
         let k = self.parts.partition_point(|p| p.manifest.chunks[1] <= c);
         let part = self.parts.get(k).filter(|p| p.manifest.chunks[0] <= c)?;
-        Some(Ok(part.chunk(c)))
+        Some(part.chunk(c))
     }
 }
 

@@ -254,11 +254,11 @@ pub fn build_index(
             return Err(Error::Index("cancelled; no index was written".into()));
         }
         let end = (done + BUILD_CHUNK).min(rows.end);
-        let rows: Vec<usize> = (done..end).collect();
+        let batch: Vec<usize> = (done..end).collect();
         let embeddings = match source {
-            IndexSource::Mechanism => encoder.embed_mechanisms(atlas, &rows),
+            IndexSource::Mechanism => encoder.embed_mechanisms(atlas, &batch),
             IndexSource::Curve => {
-                let curves: Vec<Vec<[f64; 2]>> = rows
+                let curves: Vec<Vec<[f64; 2]>> = batch
                     .iter()
                     .map(|&i| crate::batch::atlas_curve_f64(atlas, i))
                     .collect();
@@ -267,7 +267,7 @@ pub fn build_index(
         };
         writer.push(&embeddings)?;
         done = end;
-        progress(done - writer.header.first_row);
+        progress(done - rows.start);
     }
     writer.finish()
 }

@@ -547,8 +547,9 @@ pub enum Event {
         best: f64,
     },
     /// A better verified solution than any sent before: checked like the final solutions
-    /// (certified motion, every limit), at the end of stage 1 and of each stage-2 round. A
-    /// caller can show it while refinement goes on; the run returns it, or a better one.
+    /// (certified motion, every limit), at the end of stage 1 and of each stage-2 round but
+    /// the last (the final check comes right after it). A caller can show it while
+    /// refinement goes on; the run returns it, or a better one.
     Best {
         /// The solution.
         solution: Box<Solution>,
@@ -1209,7 +1210,10 @@ fn stage2(
         if cancel.load(Ordering::Relaxed) {
             return Err(Error::Cancelled);
         }
-        anytime.check(&seeds, target, options, limits, started, progress);
+        // After the last round the final check verifies these very candidates.
+        if round < 2 {
+            anytime.check(&seeds, target, options, limits, started, progress);
+        }
     }
     seeds.extend(retired);
     Ok(seeds)
@@ -1219,7 +1223,8 @@ fn stage2(
 const ANYTIME_CHECKED: usize = 3;
 
 /// The anytime results: the best few candidates are checked like final solutions at each
-/// checkpoint (the end of stage 1 and of every stage-2 round), the best verified one so far
+/// checkpoint (the end of stage 1 and of every stage-2 round but the last, which the final
+/// check follows), the best verified one so far
 /// is sent as [`Event::Best`], and every verified snapshot is kept, so that a candidate that
 /// later ends worse, or is refused, still returns its better form. The checkpoints do not
 /// depend on time, so runs without a time limit stay reproducible.
