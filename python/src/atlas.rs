@@ -1,12 +1,14 @@
 //! `linksmith.Atlas`: open or generate an atlas, index its mechanisms, and look at its
-//! curves as numpy arrays (read-only views of the memory-mapped shards, no copy).
+//! curves as numpy arrays (read-only views of the memory-mapped shards of a full atlas, no
+//! copy; a compact atlas's curves are recomputed).
 
+use std::borrow::Cow;
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use linksmith_atlas::Atlas;
 use numpy::ndarray::ArrayView3;
-use numpy::{PyArray1, PyArray2, PyArray3, ToPyArray};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, ToPyArray};
 use pyo3::exceptions::PyIndexError;
 use pyo3::prelude::*;
 
@@ -115,31 +117,45 @@ impl PyAtlas {
     /// The normalised curve of mechanism `index` (a copy), `[points, 2]` float32.
     fn curve<'py>(&self, py: Python<'py>, index: isize) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let k = self.index(index)?;
-        let curve = self.inner.curve(k);
+        let curve = self.inner.try_curve(k).map_err(value_error)?;
         Ok(
             numpy::ndarray::Array2::from_shape_fn((curve.len(), 2), |(i, j)| curve[i][j])
                 .to_pyarray(py),
         )
     }
 
-    /// Every curve of `shard`, `[mechanisms, points, 2]` float32: a read-only view of the
-    /// memory-mapped file (no copy), valid while this atlas object lives (the view keeps
-    /// it alive).
+    /// Every curve of `shard`, `[mechanisms, points, 2]` float32, read-only. From a full
+    /// atlas: a view of the memory-mapped file (no copy), valid while this atlas object
+    /// lives (the view keeps it alive). From a compact atlas: the curves recomputed by
+    /// simulation (in parallel, without the GIL), in a new array.
     fn shard_curves<'py>(
         slf: Bound<'py, Self>,
         shard: usize,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let py = slf.py();
         let this = slf.get();
         this.check_shard(shard)?;
-        let curves = this.inner.shard_curves(shard);
-        let range = this.inner.shard_range(shard);
-        let count = range.len();
+        let count = this.inner.shard_range(shard).len();
+        let curves = py
+            .detach(|| this.inner.shard_curves(shard))
+            .map_err(value_error)?;
         let points = curves.len().checked_div(count).unwrap_or(0);
-        let flat: &[f32] = curves.as_flattened();
-        let view = ArrayView3::from_shape((count, points, 2), flat).map_err(value_error)?;
-        // SAFETY: the data is the atlas's memory map, which lives as long as the `Atlas`
-        // behind `slf` (held by the array as its base object) and is never written.
-        let array = unsafe { PyArray3::borrow_from_array(&view, slf.clone().into_any()) };
+        let array = match curves {
+            Cow::Borrowed(curves) => {
+                let flat: &[f32] = curves.as_flattened();
+                let view = ArrayView3::from_shape((count, points, 2), flat).map_err(value_error)?;
+                // SAFETY: the data is the atlas's memory map, which lives as long as the
+                // `Atlas` behind `slf` (held by the array as its base object) and is never
+                // written.
+                unsafe { PyArray3::borrow_from_array(&view, slf.clone().into_any()) }
+            }
+            Cow::Owned(curves) => {
+                let flat: Vec<f32> = curves.into_iter().flatten().collect();
+                numpy::ndarray::Array3::from_shape_vec((count, points, 2), flat)
+                    .map_err(value_error)?
+                    .into_pyarray(py)
+            }
+        };
         array.call_method1("setflags", (false,))?;
         Ok(array)
     }

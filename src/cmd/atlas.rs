@@ -10,7 +10,7 @@ use linksmith_app::atlas::{
     human_bytes, import_links_atlas, merge_atlas_parts, open_atlas, sample_atlas, sample_grid_svg,
     sample_table,
 };
-use linksmith_atlas::{GenerateOptions, ShardSpec, default_atlas_dir};
+use linksmith_atlas::{GenerateOptions, Layout, ShardSpec, default_atlas_dir};
 use serde_json::json;
 
 use crate::progress::Bars;
@@ -59,6 +59,11 @@ struct GenerateArgs {
     /// Keep near-duplicate curves.
     #[arg(long)]
     no_dedup: bool,
+    /// How curves are stored: `compact` (a 50-point half-precision scan curve, the
+    /// 200-point curve recomputed on demand; 501 bytes per mechanism) or `full` (the
+    /// 200-point curve in f32; 1,893 bytes per mechanism, zero-copy curves).
+    #[arg(long, default_value_t = Layout::Compact)]
+    layout: Layout,
     /// Write only shard I of N (1-based) as a part directory at --out (required with it):
     /// the same bytes whoever runs it; `atlas merge` joins the parts.
     #[arg(long, value_name = "I/N", requires = "out")]
@@ -146,6 +151,7 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
         joints: args.joints.0,
         positions_per_topology: args.positions_per_topology,
         deduplicate: !args.no_dedup,
+        layout: args.layout,
         ..GenerateOptions::default()
     };
     let bars = Bars::default();

@@ -210,6 +210,8 @@ pub struct AtlasInfo {
     pub dir: PathBuf,
     /// On-disk format version.
     pub format_version: u32,
+    /// How curves are stored (`full` or `compact`).
+    pub layout: linksmith_atlas::Layout,
     /// Mechanisms in the atlas.
     pub count: usize,
     /// Bytes of all shard files.
@@ -242,6 +244,7 @@ pub fn atlas_info(dir: &Path, verify_checksums: bool) -> anyhow::Result<AtlasInf
     Ok(AtlasInfo {
         dir: dir.to_path_buf(),
         format_version: manifest.format_version,
+        layout: manifest.layout,
         count: manifest.count,
         bytes: manifest.total_bytes(),
         shards: manifest.shards.len(),
@@ -257,11 +260,13 @@ impl fmt::Display for AtlasInfo {
         writeln!(f, "atlas {}", self.dir.display())?;
         writeln!(
             f,
-            "format version {}, {} mechanisms in {} shards, {} on disk{}",
+            "format version {} ({} layout), {} mechanisms in {} shards, {} on disk ({:.0} bytes each){}",
             self.format_version,
+            self.layout,
             self.count,
             self.shards,
             human_bytes(self.bytes),
+            self.bytes as f64 / self.count.max(1) as f64,
             if self.checksums_verified {
                 ", checksums verified"
             } else {

@@ -1,12 +1,18 @@
 //! Reading an atlas: [`Atlas::open`] checks the manifest and every shard file's size and
-//! header, memory-maps the files, and lends zero-copy views of the stored rows.
+//! header, memory-maps the files, and lends zero-copy views of the stored rows. A compact
+//! atlas ([`Layout::Compact`]) recomputes a curve when asked for it ([`Atlas::curve`]) and
+//! lends its stored scan curves ([`Atlas::scan_curve`]) zero-copy.
 //!
 //! Nothing is read into memory up front: a 10-million-mechanism atlas (about 19 GB) opens
 //! in milliseconds and pages in what is touched. CRC-32 checksums of the data are checked
 //! by [`Atlas::verify`] or [`OpenOptions::verify_checksums`] (that reads every byte).
 
+use std::borrow::Cow;
+use std::cell::RefCell;
 use std::fs::File;
 use std::path::{Path, PathBuf};
+
+use half::f16;
 
 use memmap2::Mmap;
 use rayon::prelude::*;
@@ -14,9 +20,9 @@ use rayon::prelude::*;
 use linksmith_mech::Mechanism;
 
 use crate::error::{Error, Result};
-use crate::format::{self, CURVE_POINTS, FIELDS, HEADER_BYTES, MAX_JOINTS};
+use crate::format::{self, CURVE_POINTS, HEADER_BYTES, Layout, MAX_JOINTS, SCAN_POINTS, slot};
 use crate::generate::{SHARDS_DIR, STATE_FILE};
-use crate::generator::mechanism_from_row;
+use crate::generator::{CurveRecomputer, mechanism_from_row};
 use crate::manifest::{MANIFEST_FILE, Manifest};
 use crate::shape::CurveFrame;
 use crate::split::{Split, split_of};
@@ -44,17 +50,43 @@ impl MappedFile {
 struct Shard {
     first_index: usize,
     count: usize,
-    /// In the order of [`FIELDS`].
+    /// In the order of the layout's fields ([`Layout::fields`]).
     files: Vec<MappedFile>,
 }
 
-const IDS: usize = 0;
-const JOINTS: usize = 1;
-const GROUND: usize = 2;
-const ADJACENCY: usize = 3;
-const POSITIONS: usize = 4;
-const CURVES: usize = 5;
-const FRAMES: usize = 6;
+/// A stored curve at the exact retriever's scan resolution, borrowed from the memory map.
+#[derive(Debug, Clone, Copy)]
+pub enum ScanCurve<'a> {
+    /// A full atlas's 200-point `f32` curve (scan every [`format::SCAN_STRIDE`]-th point).
+    Full(&'a [[f32; 2]]),
+    /// A compact atlas's 50-point `f16` scan curve.
+    Half(&'a [[f16; 2]]),
+}
+
+impl<'a> ScanCurve<'a> {
+    /// The points in `f32`: a full curve as stored (no copy), a half-precision one converted
+    /// into `buffer` (at least [`SCAN_POINTS`] long; F16C instructions where the CPU has them).
+    pub fn points<'b>(self, buffer: &'b mut [[f32; 2]]) -> &'b [[f32; 2]]
+    where
+        'a: 'b,
+    {
+        match self {
+            ScanCurve::Full(curve) => curve,
+            ScanCurve::Half(curve) => {
+                use half::slice::HalfFloatSliceExt;
+                let out = &mut buffer[..curve.len()];
+                curve
+                    .as_flattened()
+                    .convert_to_f32_slice(out.as_flattened_mut());
+                out
+            }
+        }
+    }
+}
+
+thread_local! {
+    static RECOMPUTER: RefCell<CurveRecomputer> = RefCell::new(CurveRecomputer::default());
+}
 
 /// An opened atlas: memory-mapped shards and their manifest. `Send + Sync`; every accessor
 /// takes `&self`.
@@ -126,8 +158,9 @@ impl Atlas {
                 });
             }
             let shard_dir = dir.join(SHARDS_DIR).join(&entry.name);
-            let mut files = Vec::with_capacity(FIELDS.len());
-            for field in FIELDS {
+            let fields = manifest.layout.fields();
+            let mut files = Vec::with_capacity(fields.len());
+            for &field in fields {
                 let path = shard_dir.join(field.file);
                 let recorded = entry.files.get(field.file).ok_or_else(|| Error::Manifest {
                     path: manifest_path.clone(),
@@ -186,14 +219,15 @@ impl Atlas {
 
     /// Checks every shard file's CRC-32 against the manifest (in parallel over files).
     pub fn verify(&self) -> Result<()> {
+        let fields = self.layout().fields();
         let jobs: Vec<(usize, usize)> = (0..self.shards.len())
-            .flat_map(|s| (0..FIELDS.len()).map(move |f| (s, f)))
+            .flat_map(|s| (0..fields.len()).map(move |f| (s, f)))
             .collect();
         let results: Vec<Result<()>> = jobs
             .par_iter()
             .map(|&(s, f)| {
                 let entry = &self.manifest.shards[s];
-                let field = FIELDS[f];
+                let field = fields[f];
                 let expected = entry.files[field.file].crc32;
                 let found = format::data_checksum(&self.shards[s].files[f].map);
                 if found != expected {
@@ -230,6 +264,11 @@ impl Atlas {
         &self.manifest
     }
 
+    /// How the atlas stores its curves.
+    pub fn layout(&self) -> Layout {
+        self.manifest.layout
+    }
+
     /// Shard and row of atlas index `index`. Panics when out of range.
     fn locate(&self, index: usize) -> (&Shard, usize) {
         assert!(
@@ -251,25 +290,82 @@ impl Atlas {
     /// The mechanism's id (the split hashes it): its generation index, or its row in the
     /// imported source.
     pub fn id(&self, index: usize) -> u64 {
-        self.row::<u64>(index, IDS, 1)[0]
+        self.row::<u64>(index, slot::IDS, 1)[0]
     }
 
     /// Number of joints of mechanism `index`.
     pub fn joint_count(&self, index: usize) -> usize {
-        usize::from(self.row::<u8>(index, JOINTS, 1)[0])
+        usize::from(self.row::<u8>(index, slot::JOINTS, 1)[0])
     }
 
-    /// The stored curve: 200 points of the target joint's path over a full crank turn,
-    /// equidistant along the arc length (closed), centred at their centroid and scaled to
-    /// unit RMS radius, not rotated. Zero-copy from the memory map.
-    pub fn curve(&self, index: usize) -> &[[f32; 2]] {
-        self.row::<[f32; 2]>(index, CURVES, CURVE_POINTS)
+    /// The mechanism's curve: 200 points of the target joint's path over a full crank
+    /// turn, equidistant along the arc length (closed), centred at their centroid and scaled
+    /// to unit RMS radius, not rotated. Zero-copy from the memory map of a full atlas;
+    /// recomputed by simulation in a compact one (about 30 us, bit for bit the curve the
+    /// generator made).
+    ///
+    /// Panics if a compact atlas's row no longer simulates, which only happens when the
+    /// files were altered after writing; [`Atlas::try_curve`] returns the error instead.
+    pub fn curve(&self, index: usize) -> Cow<'_, [[f32; 2]]> {
+        self.try_curve(index)
+            .unwrap_or_else(|error| panic!("{error}"))
     }
 
-    /// All curves of one shard as one `[count * 200]` slice, for scans. Shards cover
-    /// consecutive indices from [`Atlas::shard_range`].
-    pub fn shard_curves(&self, shard: usize) -> &[[f32; 2]] {
-        bytemuck::cast_slice(self.shards[shard].files[CURVES].data())
+    /// [`Atlas::curve`] returning the error of an altered compact row.
+    pub fn try_curve(&self, index: usize) -> Result<Cow<'_, [[f32; 2]]>> {
+        match self.layout() {
+            Layout::Full => Ok(Cow::Borrowed(self.row::<[f32; 2]>(
+                index,
+                slot::CURVE,
+                CURVE_POINTS,
+            ))),
+            Layout::Compact => {
+                let mut curve = vec![[0.0f32; 2]; CURVE_POINTS];
+                RECOMPUTER
+                    .with_borrow_mut(|r| {
+                        r.curve(
+                            self.joint_count(index),
+                            self.ground(index),
+                            self.adjacency(index),
+                            self.positions(index),
+                            &mut curve,
+                        )
+                    })
+                    .map_err(|message| Error::InvalidMechanism {
+                        dir: self.dir.clone(),
+                        index,
+                        message,
+                    })?;
+                Ok(Cow::Owned(curve))
+            }
+        }
+    }
+
+    /// The stored curve at scan resolution (what the exact retriever scans), zero-copy.
+    pub fn scan_curve(&self, index: usize) -> ScanCurve<'_> {
+        match self.layout() {
+            Layout::Full => ScanCurve::Full(self.row::<[f32; 2]>(index, slot::CURVE, CURVE_POINTS)),
+            Layout::Compact => {
+                ScanCurve::Half(self.row::<[f16; 2]>(index, slot::CURVE, SCAN_POINTS))
+            }
+        }
+    }
+
+    /// All curves of one shard as one `[count * 200]` slice. Shards cover consecutive
+    /// indices from [`Atlas::shard_range`]. Zero-copy from a full atlas; a compact atlas
+    /// recomputes them (in parallel).
+    pub fn shard_curves(&self, shard: usize) -> Result<Cow<'_, [[f32; 2]]>> {
+        if self.layout() == Layout::Full {
+            return Ok(Cow::Borrowed(bytemuck::cast_slice(
+                self.shards[shard].files[slot::CURVE].data(),
+            )));
+        }
+        let curves = self
+            .shard_range(shard)
+            .into_par_iter()
+            .map(|index| self.try_curve(index).map(Cow::into_owned))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Cow::Owned(curves.into_iter().flatten().collect()))
     }
 
     /// Number of shards.
@@ -285,7 +381,7 @@ impl Atlas {
 
     /// Where the curve sits: `path = centroid + scale * curve`.
     pub fn curve_frame(&self, index: usize) -> CurveFrame {
-        let f = self.row::<f64>(index, FRAMES, 3);
+        let f = self.row::<f64>(index, slot::FRAMES, 3);
         CurveFrame {
             centroid: [f[0], f[1]],
             scale: f[2],
@@ -294,17 +390,17 @@ impl Atlas {
 
     /// Joint positions (padded to 20; the first [`Atlas::joint_count`] are real).
     pub fn positions(&self, index: usize) -> &[[f32; 2]] {
-        self.row::<[f32; 2]>(index, POSITIONS, MAX_JOINTS)
+        self.row::<[f32; 2]>(index, slot::POSITIONS, MAX_JOINTS)
     }
 
     /// Ground flags (1 = ground), padded to 20.
     pub fn ground(&self, index: usize) -> &[u8] {
-        self.row::<u8>(index, GROUND, MAX_JOINTS)
+        self.row::<u8>(index, slot::GROUND, MAX_JOINTS)
     }
 
     /// Adjacency rows: bit `j` of row `i` is set when a link joins joints `i` and `j`.
     pub fn adjacency(&self, index: usize) -> &[u32] {
-        self.row::<u32>(index, ADJACENCY, MAX_JOINTS)
+        self.row::<u32>(index, slot::ADJACENCY, MAX_JOINTS)
     }
 
     /// Mechanism `index`, validated: crank `[0, 1]`, target the last joint, full turn

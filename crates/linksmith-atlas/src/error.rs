@@ -45,7 +45,7 @@ pub enum Error {
     },
     /// The atlas was written in a format version this build does not read.
     #[error(
-        "{}: atlas format version {found}, but this build reads version {expected}; regenerate the atlas",
+        "{}: atlas format version {found}, but this build reads versions 1 to {expected}; regenerate the atlas",
         path.display()
     )]
     Version {
@@ -53,7 +53,7 @@ pub enum Error {
         path: PathBuf,
         /// Version in the manifest.
         found: u32,
-        /// Version this build reads.
+        /// Newest version this build reads.
         expected: u32,
     },
     /// A shard file named in the manifest does not exist.

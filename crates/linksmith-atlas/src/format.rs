@@ -12,6 +12,19 @@
 //! | `curves.npy` | `<f4` | `(200, 2)` | target path, 200 arc-length-equidistant points, centred, unit RMS radius |
 //! | `frames.npy` | `<f8` | `(3,)` | `(cx, cy, scale)`: path = `(cx, cy) + scale * curve` |
 //!
+//! That is the **full** layout ([`Layout::Full`], format version 1, 1,893 bytes per
+//! mechanism). The **compact** layout ([`Layout::Compact`], format version 2, 501 bytes)
+//! stores, instead of `curves.npy`:
+//!
+//! | file | dtype | row shape | content |
+//! |---|---|---|---|
+//! | `scan.npy` | `<f2` | `(50, 2)` | every 4th point of the 200-point curve (the exact retriever's scan resolution), half precision |
+//! | `hashes.npy` | `<u8` | `()` | the near-duplicate hash of the 200-point curve (resume and merge need it) |
+//!
+//! and recomputes the 200-point curve on demand from the stored row: the generator's own
+//! steps (the mechanism from its `f32` positions, the 2000-step simulation, the resampling),
+//! so it is bit for bit the curve the full layout stores.
+//!
 //! numpy reads every file with `np.load(path, mmap_mode="r")`.
 
 use std::io::Write;
@@ -25,6 +38,90 @@ pub const HEADER_BYTES: usize = 128;
 pub const MAX_JOINTS: usize = linksmith_mech::MAX_JOINTS;
 /// Points per stored target curve.
 pub const CURVE_POINTS: usize = 200;
+/// Points per scan curve of the compact layout (every [`SCAN_STRIDE`]-th curve point).
+pub const SCAN_POINTS: usize = 50;
+/// Curve points per scan point.
+pub const SCAN_STRIDE: usize = CURVE_POINTS / SCAN_POINTS;
+
+/// How an atlas stores its curves.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Layout {
+    /// The 200-point curve in `f32` (`curves.npy`): zero-copy curves, 1,893 bytes per
+    /// mechanism. Format version 1.
+    Full,
+    /// A 50-point `f16` scan curve and the duplicate hash; the 200-point curve is
+    /// recomputed on demand. 501 bytes per mechanism. Format version 2. The default for
+    /// new atlases.
+    #[default]
+    Compact,
+}
+
+impl Layout {
+    /// Both layouts.
+    pub const ALL: [Layout; 2] = [Layout::Full, Layout::Compact];
+
+    /// The layout of manifests written before layouts existed.
+    pub fn legacy() -> Layout {
+        Layout::Full
+    }
+
+    /// Its name (`full` or `compact`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Full => "full",
+            Layout::Compact => "compact",
+        }
+    }
+
+    /// The manifest's `format_version` for this layout.
+    pub fn format_version(self) -> u32 {
+        match self {
+            Layout::Full => 1,
+            Layout::Compact => 2,
+        }
+    }
+
+    /// The layout of a manifest's `format_version`, if this build reads it.
+    pub fn of_version(version: u64) -> Option<Layout> {
+        Layout::ALL
+            .into_iter()
+            .find(|l| u64::from(l.format_version()) == version)
+    }
+
+    /// The per-mechanism files, in the order they are written. Slots 0 to 4 and 6 are the
+    /// same field in both layouts; slot 5 holds the curve (full) or the scan curve
+    /// (compact); compact adds the hashes at slot 7.
+    pub fn fields(self) -> &'static [Field] {
+        match self {
+            Layout::Full => &FIELDS,
+            Layout::Compact => &COMPACT_FIELDS,
+        }
+    }
+
+    /// Bytes per mechanism over all fields.
+    pub fn bytes_per_mechanism(self) -> usize {
+        self.fields().iter().map(Field::row_bytes).sum()
+    }
+}
+
+impl std::fmt::Display for Layout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Layout {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Layout::ALL
+            .into_iter()
+            .find(|l| l.name() == s)
+            .ok_or_else(|| format!("unknown atlas layout {s:?} (full or compact)"))
+    }
+}
 
 /// One per-mechanism array of a shard.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,12 +191,38 @@ pub(crate) const FRAMES: Field = Field {
     element_bytes: 8,
 };
 
-/// Every field, in the order they are written.
-pub const FIELDS: [Field; 7] = [IDS, JOINTS, GROUND, ADJACENCY, POSITIONS, CURVES, FRAMES];
+pub(crate) const SCAN: Field = Field {
+    file: "scan.npy",
+    descr: "<f2",
+    row_shape: &[SCAN_POINTS, 2],
+    element_bytes: 2,
+};
+pub(crate) const HASHES: Field = Field {
+    file: "hashes.npy",
+    descr: "<u8",
+    row_shape: &[],
+    element_bytes: 8,
+};
 
-/// Bytes per mechanism over all fields.
-pub fn bytes_per_mechanism() -> usize {
-    FIELDS.iter().map(Field::row_bytes).sum()
+/// Every field of the full layout, in the order they are written.
+pub const FIELDS: [Field; 7] = [IDS, JOINTS, GROUND, ADJACENCY, POSITIONS, CURVES, FRAMES];
+/// Every field of the compact layout, in the order they are written.
+pub const COMPACT_FIELDS: [Field; 8] = [
+    IDS, JOINTS, GROUND, ADJACENCY, POSITIONS, SCAN, FRAMES, HASHES,
+];
+
+/// Field slots shared by both layouts (see [`Layout::fields`]).
+pub(crate) mod slot {
+    pub const IDS: usize = 0;
+    pub const JOINTS: usize = 1;
+    pub const GROUND: usize = 2;
+    pub const ADJACENCY: usize = 3;
+    pub const POSITIONS: usize = 4;
+    /// The curve (full) or the scan curve (compact).
+    pub const CURVE: usize = 5;
+    pub const FRAMES: usize = 6;
+    /// Compact only.
+    pub const HASHES: usize = 7;
 }
 
 /// The exact 128-byte `.npy` (version 1.0) header of `field` with `count` rows.
@@ -194,6 +317,37 @@ mod tests {
         assert!(text.ends_with('\n'));
         let ids = String::from_utf8_lossy(&npy_header(&IDS, 7)[10..]).into_owned();
         assert!(ids.contains("'shape': (7,)"), "{ids}");
+    }
+
+    #[test]
+    fn layouts_have_their_sizes_and_versions() {
+        assert_eq!(Layout::Full.bytes_per_mechanism(), 1893);
+        assert_eq!(Layout::Compact.bytes_per_mechanism(), 501);
+        for layout in Layout::ALL {
+            assert_eq!(
+                Layout::of_version(layout.format_version().into()),
+                Some(layout)
+            );
+            assert_eq!(layout.name().parse::<Layout>(), Ok(layout));
+            let fields = layout.fields();
+            assert_eq!(fields[slot::IDS], IDS);
+            assert_eq!(fields[slot::POSITIONS], POSITIONS);
+            assert_eq!(fields[slot::FRAMES], FRAMES);
+        }
+        assert_eq!(Layout::Compact.fields()[slot::CURVE], SCAN);
+        assert_eq!(Layout::Compact.fields()[slot::HASHES], HASHES);
+        assert_eq!(Layout::of_version(3), None);
+        assert!(
+            "half"
+                .parse::<Layout>()
+                .unwrap_err()
+                .contains("full or compact")
+        );
+        let scan = String::from_utf8_lossy(&npy_header(&SCAN, 3)[10..]).into_owned();
+        assert!(
+            scan.contains("'descr': '<f2'") && scan.contains("(3, 50, 2)"),
+            "{scan}"
+        );
     }
 
     #[test]

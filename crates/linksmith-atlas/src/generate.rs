@@ -22,12 +22,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::format::{self, FIELDS, HEADER_BYTES, MAX_JOINTS, npy_header};
-use crate::generator::{CHUNK_SIZE, ChunkOutput, Plan, Record, Worker};
+use crate::format::{self, Field, HEADER_BYTES, Layout, MAX_JOINTS, npy_header, slot};
+use crate::generator::{CHUNK_SIZE, ChunkOutput, Plan, Record, RecordCurve, Worker};
 use crate::lock::DirLock;
 use crate::manifest::{
-    FORMAT_NAME, FORMAT_VERSION, FileEntry, JointStatistics, MANIFEST_FILE, Manifest, ShardEntry,
-    Source, SplitRule, Statistics,
+    FORMAT_NAME, FileEntry, JointStatistics, MANIFEST_FILE, Manifest, ShardEntry, Source,
+    SplitRule, Statistics,
 };
 use crate::options::GenerateOptions;
 use crate::parts::PartSet;
@@ -171,19 +171,21 @@ pub(crate) fn run_generation(
             path: state_path.clone(),
             message: e.to_string(),
         })?;
-        if state.format_version != FORMAT_VERSION || state.chunk_size != CHUNK_SIZE {
+        // Options first: a different layout is named as such.
+        if state.options != *options {
+            return Err(Error::ResumeMismatch {
+                dir: dir.to_path_buf(),
+                message: describe_difference(&state.options, options),
+            });
+        }
+        if state.format_version != options.layout.format_version() || state.chunk_size != CHUNK_SIZE
+        {
             return Err(Error::ResumeMismatch {
                 dir: dir.to_path_buf(),
                 message: format!(
                     "it was started by format version {} with chunks of {}",
                     state.format_version, state.chunk_size
                 ),
-            });
-        }
-        if state.options != *options {
-            return Err(Error::ResumeMismatch {
-                dir: dir.to_path_buf(),
-                message: describe_difference(&state.options, options),
             });
         }
         state
@@ -199,7 +201,7 @@ pub(crate) fn run_generation(
         }
         State {
             format: FORMAT_NAME.into(),
-            format_version: FORMAT_VERSION,
+            format_version: options.layout.format_version(),
             options: options.clone(),
             chunk_size: CHUNK_SIZE,
             shards: Vec::new(),
@@ -212,15 +214,28 @@ pub(crate) fn run_generation(
         write_state(&state_path, &state)?;
     }
 
-    // Resume: check the finished shards and rebuild the duplicate filter from their curves.
+    // Resume: check the finished shards and rebuild the duplicate filter from their curves
+    // (full) or their stored hashes (compact).
     let mut seen = HashSet64::default();
+    let layout = options.layout;
     for entry in &state.shards {
-        let curves = check_shard_files(&shards_dir, entry)?;
+        let hash_source = check_shard_files(&shards_dir, entry, layout)?;
         if options.deduplicate {
-            let ws = crate::shape::ShapeWorkspace::default();
-            let data: &[[f32; 2]] = bytemuck::cast_slice(&curves[HEADER_BYTES..]);
-            for curve in data.chunks_exact(format::CURVE_POINTS) {
-                seen.insert(ws.duplicate_hash(curve, options.duplicate_resolution));
+            let data = &hash_source[HEADER_BYTES..];
+            match layout {
+                Layout::Full => {
+                    let ws = crate::shape::ShapeWorkspace::default();
+                    let curves: &[[f32; 2]] = bytemuck::cast_slice(data);
+                    for curve in curves.chunks_exact(format::CURVE_POINTS) {
+                        seen.insert(ws.duplicate_hash(curve, options.duplicate_resolution));
+                    }
+                }
+                Layout::Compact => {
+                    seen.extend(
+                        data.chunks_exact(8)
+                            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes"))),
+                    );
+                }
             }
         }
     }
@@ -237,7 +252,7 @@ pub(crate) fn run_generation(
         let shard_no = state.shards.len();
         let first_chunk = (shard_no * options.chunks_per_shard) as u64;
         let end_chunk = first_chunk + options.chunks_per_shard as u64;
-        let mut writer = ShardWriter::create(&shards_dir, shard_no, done)?;
+        let mut writer = ShardWriter::create(&shards_dir, shard_no, done, layout)?;
         let mut shard_stats = Statistics::default();
         let mut chunk = first_chunk;
         while chunk < end_chunk && done + writer.count < options.count {
@@ -357,7 +372,8 @@ pub(crate) fn run_generation(
 
     let manifest = Manifest {
         format: FORMAT_NAME.into(),
-        format_version: FORMAT_VERSION,
+        format_version: layout.format_version(),
+        layout,
         created_by: format!("linksmith-atlas {}", env!("CARGO_PKG_VERSION")),
         count: done,
         max_joints: MAX_JOINTS,
@@ -424,11 +440,16 @@ pub(crate) fn remove_temporaries(shards_dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Checks a finished shard's file sizes and headers (resume) and returns its curves file.
-fn check_shard_files(shards_dir: &Path, entry: &ShardEntry) -> Result<Vec<u8>> {
+/// Checks a finished shard's file sizes and headers (resume) and returns the file the
+/// duplicate hashes come from: the curves (full) or the hashes (compact).
+fn check_shard_files(shards_dir: &Path, entry: &ShardEntry, layout: Layout) -> Result<Vec<u8>> {
     let dir = shards_dir.join(&entry.name);
+    let hash_slot = match layout {
+        Layout::Full => slot::CURVE,
+        Layout::Compact => slot::HASHES,
+    };
     let mut curves = Vec::new();
-    for field in FIELDS {
+    for (k, &field) in layout.fields().iter().enumerate() {
         let path = dir.join(field.file);
         if !path.exists() {
             return Err(Error::MissingShardFile { path });
@@ -443,7 +464,7 @@ fn check_shard_files(shards_dir: &Path, entry: &ShardEntry) -> Result<Vec<u8>> {
                 found: len,
             });
         }
-        if field.file == format::CURVES.file {
+        if k == hash_slot {
             curves = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
             format::check_file(&path, &field, entry.count, &curves)?;
         }
@@ -464,29 +485,42 @@ pub(crate) struct ShardWriter {
     name: String,
     first_index: usize,
     count: usize,
+    layout: Layout,
+    fields: &'static [Field],
     files: Vec<(BufWriter<File>, crc32fast::Hasher)>,
 }
 
 impl ShardWriter {
-    pub fn create(shards_dir: &Path, number: usize, first_index: usize) -> Result<Self> {
-        Self::create_named(shards_dir, shard_name(number), first_index)
+    pub fn create(
+        shards_dir: &Path,
+        number: usize,
+        first_index: usize,
+        layout: Layout,
+    ) -> Result<Self> {
+        Self::create_named(shards_dir, shard_name(number), first_index, layout)
     }
 
     /// A shard directory `name` under `shards_dir`.
-    pub fn create_named(shards_dir: &Path, name: String, first_index: usize) -> Result<Self> {
+    pub fn create_named(
+        shards_dir: &Path,
+        name: String,
+        first_index: usize,
+        layout: Layout,
+    ) -> Result<Self> {
+        let fields = layout.fields();
         let temp = shards_dir.join(format!(".tmp-{name}"));
         let target = shards_dir.join(&name);
         if target.exists() {
             std::fs::remove_dir_all(&target).map_err(|e| Error::io(&target, e))?;
         }
         std::fs::create_dir_all(&temp).map_err(|e| Error::io(&temp, e))?;
-        let mut files = Vec::with_capacity(FIELDS.len());
-        for field in FIELDS {
+        let mut files = Vec::with_capacity(fields.len());
+        for field in fields {
             let path = temp.join(field.file);
             let file = File::create(&path).map_err(|e| Error::io(&path, e))?;
             let mut writer = BufWriter::with_capacity(1 << 18, file);
             writer
-                .write_all(&npy_header(&field, 0))
+                .write_all(&npy_header(field, 0))
                 .map_err(|e| Error::io(&path, e))?;
             files.push((writer, crc32fast::Hasher::new()));
         }
@@ -496,6 +530,8 @@ impl ShardWriter {
             name,
             first_index,
             count: 0,
+            layout,
+            fields,
             files,
         })
     }
@@ -505,52 +541,67 @@ impl ShardWriter {
         crc.update(bytes);
         writer
             .write_all(bytes)
-            .map_err(|e| Error::io(self.temp.join(FIELDS[field].file), e))
+            .map_err(|e| Error::io(self.temp.join(self.fields[field].file), e))
     }
 
-    /// Appends one mechanism.
+    /// Appends one mechanism. A full-layout writer needs the record's full curve, which only
+    /// a compact part lacks (and parts are merged into their own layout only).
     pub fn push(&mut self, id: u64, r: &Record) -> Result<()> {
-        self.push_row(
-            id,
-            r.n,
-            &r.ground,
-            &r.adjacency,
-            &r.positions,
-            &r.curve,
-            r.frame,
-        )
+        self.put_common(id, r.n, &r.ground, &r.adjacency, &r.positions)?;
+        match (self.layout, &r.curve) {
+            (Layout::Full, RecordCurve::Full(curve)) => {
+                debug_assert_eq!(curve.len(), format::CURVE_POINTS);
+                let bytes: Vec<u8> = curve
+                    .iter()
+                    .flatten()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect();
+                self.put(slot::CURVE, &bytes)?;
+            }
+            (Layout::Full, RecordCurve::Scan(_)) => {
+                return Err(Error::PartMismatch {
+                    path: self.temp.clone(),
+                    message: "a compact part's rows cannot be written into a full atlas".into(),
+                });
+            }
+            (Layout::Compact, curve) => {
+                let scan: Vec<u8> = curve
+                    .scan()
+                    .iter()
+                    .flatten()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect();
+                self.put(slot::CURVE, &scan)?;
+            }
+        }
+        let frame: Vec<u8> = r.frame.iter().flat_map(|v| v.to_le_bytes()).collect();
+        self.put(slot::FRAMES, &frame)?;
+        if self.layout == Layout::Compact {
+            self.put(slot::HASHES, &r.hash.to_le_bytes())?;
+        }
+        self.count += 1;
+        Ok(())
     }
 
-    /// Appends one mechanism from its parts.
-    #[allow(clippy::too_many_arguments)]
-    pub fn push_row(
+    fn put_common(
         &mut self,
         id: u64,
         n: u8,
         ground: &[u8; MAX_JOINTS],
         adjacency: &[u32; MAX_JOINTS],
         positions: &[[f32; 2]; MAX_JOINTS],
-        curve: &[[f32; 2]],
-        frame: [f64; 3],
     ) -> Result<()> {
-        debug_assert_eq!(curve.len(), format::CURVE_POINTS);
-        self.put(0, &id.to_le_bytes())?;
-        self.put(1, &[n])?;
-        self.put(2, ground)?;
-        let mut buf = Vec::with_capacity(format::CURVE_POINTS * 8);
-        buf.extend(adjacency.iter().flat_map(|v| v.to_le_bytes()));
-        self.put(3, &buf)?;
-        buf.clear();
-        buf.extend(positions.iter().flatten().flat_map(|v| v.to_le_bytes()));
-        self.put(4, &buf)?;
-        buf.clear();
-        buf.extend(curve.iter().flatten().flat_map(|v| v.to_le_bytes()));
-        self.put(5, &buf)?;
-        buf.clear();
-        buf.extend(frame.iter().flat_map(|v| v.to_le_bytes()));
-        self.put(6, &buf)?;
-        self.count += 1;
-        Ok(())
+        self.put(slot::IDS, &id.to_le_bytes())?;
+        self.put(slot::JOINTS, &[n])?;
+        self.put(slot::GROUND, ground)?;
+        let adjacency: Vec<u8> = adjacency.iter().flat_map(|v| v.to_le_bytes()).collect();
+        self.put(slot::ADJACENCY, &adjacency)?;
+        let positions: Vec<u8> = positions
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        self.put(slot::POSITIONS, &positions)
     }
 
     /// Mechanisms written so far.
@@ -561,7 +612,7 @@ impl ShardWriter {
     /// Writes the headers, syncs the files and moves the shard into place.
     pub fn finish(self) -> Result<ShardEntry> {
         let mut files = BTreeMap::new();
-        for (field, (writer, crc)) in FIELDS.iter().zip(self.files) {
+        for (field, (writer, crc)) in self.fields.iter().zip(self.files) {
             let path = self.temp.join(field.file);
             let io = |e: std::io::Error| Error::io(&path, e);
             let mut file = writer.into_inner().map_err(|e| io(e.into_error()))?;

@@ -27,7 +27,9 @@ use rand_chacha::ChaCha8Rng;
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 use linksmith_mech::{Mechanism, MechanismJson};
 
-use crate::format::{CURVE_POINTS, MAX_JOINTS};
+use half::f16;
+
+use crate::format::{CURVE_POINTS, MAX_JOINTS, SCAN_STRIDE};
 use crate::manifest::JointStatistics;
 use crate::options::GenerateOptions;
 use crate::shape::ShapeWorkspace;
@@ -56,9 +58,98 @@ pub(crate) struct Record {
     pub ground: [u8; MAX_JOINTS],
     pub adjacency: [u32; MAX_JOINTS],
     pub positions: [[f32; 2]; MAX_JOINTS],
-    pub curve: Box<[[f32; 2]]>,
+    pub curve: RecordCurve,
     pub frame: [f64; 3],
     pub hash: u64,
+}
+
+/// A record's curve: the generator's 200 points, or the scan curve a compact part stores.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum RecordCurve {
+    Full(Box<[[f32; 2]]>),
+    Scan(Box<[[f16; 2]]>),
+}
+
+impl RecordCurve {
+    /// The compact layout's scan curve: every [`SCAN_STRIDE`]-th point in half precision.
+    pub fn scan(&self) -> Vec<[f16; 2]> {
+        match self {
+            RecordCurve::Full(curve) => scan_of(curve),
+            RecordCurve::Scan(scan) => scan.to_vec(),
+        }
+    }
+}
+
+/// The scan curve of a 200-point curve.
+pub(crate) fn scan_of(curve: &[[f32; 2]]) -> Vec<[f16; 2]> {
+    curve
+        .iter()
+        .step_by(SCAN_STRIDE)
+        .map(|p| [f16::from_f32(p[0]), f16::from_f32(p[1])])
+        .collect()
+}
+
+/// The stored curve of a mechanism, from its row, computed exactly as the generator computes
+/// it: the mechanism from the `f32` positions, the 2000-step simulation, the resampling. The
+/// compact layout recomputes curves with it; buffers are reused between calls.
+#[derive(Debug, Clone)]
+pub(crate) struct CurveRecomputer {
+    angles: CrankAngles,
+    paths: Trajectories,
+    shape: ShapeWorkspace,
+}
+
+impl Default for CurveRecomputer {
+    fn default() -> Self {
+        Self {
+            angles: CrankAngles::linspace(0.0, std::f64::consts::TAU, FULL_STEPS),
+            paths: Trajectories::default(),
+            shape: ShapeWorkspace::default(),
+        }
+    }
+}
+
+impl CurveRecomputer {
+    /// Fills `curve` (200 points) for the row; the error says why the row has no curve
+    /// (only rows altered after writing fail).
+    pub fn curve(
+        &mut self,
+        n: usize,
+        ground: &[u8],
+        adjacency: &[u32],
+        positions: &[[f32; 2]],
+        curve: &mut [[f32; 2]],
+    ) -> std::result::Result<(), String> {
+        let mechanism =
+            mechanism_from_row(n, ground, adjacency, positions).map_err(|e| e.to_string())?;
+        let linkage = Linkage::new(&mechanism);
+        if !simulate(
+            &linkage,
+            mechanism.positions(),
+            &self.angles,
+            &mut self.paths,
+        )
+        .is_full()
+        {
+            return Err("the mechanism does not turn fully".into());
+        }
+        final_curve(&self.paths, n - 1, &mut self.shape, curve)
+            .map(|_| ())
+            .ok_or_else(|| "the target path has zero size".into())
+    }
+}
+
+/// The stored curve from the full-turn paths: the target's path without the repeated last
+/// point (the last angle is 2 pi, the first point again), resampled and normalised.
+fn final_curve(
+    paths: &Trajectories,
+    target: usize,
+    shape: &mut ShapeWorkspace,
+    curve: &mut [[f32; 2]],
+) -> Option<crate::shape::Shape> {
+    let (x, y) = paths.path(target);
+    let last = FULL_STEPS - 1;
+    shape.process(&x[..last], &y[..last], curve)
 }
 
 /// A chunk's mechanisms and the counters of the work that made them.
@@ -298,10 +389,7 @@ impl Worker {
             stats.locked += 1;
             return None;
         }
-        let (x, y) = self.paths.path(target);
-        // The last angle is 2 pi, the first point again.
-        let last = FULL_STEPS - 1;
-        let shape = self.shape.process(&x[..last], &y[..last], &mut self.curve);
+        let shape = final_curve(&self.paths, target, &mut self.shape, &mut self.curve);
         if !self.useful(shape, o, stats) {
             return None;
         }
@@ -317,7 +405,7 @@ impl Worker {
             ground,
             adjacency,
             positions,
-            curve: self.curve.clone().into_boxed_slice(),
+            curve: RecordCurve::Full(self.curve.clone().into_boxed_slice()),
             frame: [frame.centroid[0], frame.centroid[1], frame.scale],
             hash,
         })
@@ -480,5 +568,43 @@ mod tests {
                 mechanism_from_row(r.n as usize, &r.ground, &r.adjacency, &r.positions).unwrap();
             assert!(m.redundant_joints().is_empty());
         }
+    }
+
+    #[test]
+    fn recomputed_curves_are_the_generated_ones_bit_for_bit() {
+        let plan = Plan::new(&GenerateOptions::default());
+        let chunk = plan.chunk(3, 60, &mut Worker::default());
+        let mut recomputer = CurveRecomputer::default();
+        let mut curve = vec![[0.0f32; 2]; CURVE_POINTS];
+        for r in &chunk.records {
+            recomputer
+                .curve(
+                    r.n as usize,
+                    &r.ground,
+                    &r.adjacency,
+                    &r.positions,
+                    &mut curve,
+                )
+                .unwrap();
+            let RecordCurve::Full(stored) = &r.curve else {
+                panic!("the generator keeps full curves");
+            };
+            let bits = |c: &[[f32; 2]]| c.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&curve), bits(stored));
+            let scan = r.curve.scan();
+            assert_eq!(scan.len(), crate::format::SCAN_POINTS);
+            assert_eq!(
+                scan[1][0].to_f32(),
+                f16::from_f32(stored[SCAN_STRIDE][0]).to_f32()
+            );
+        }
+        // A row altered after writing has no curve, and says why.
+        let r = &chunk.records[0];
+        let mut broken = r.positions;
+        broken[r.n as usize - 1] = [f32::NAN, 0.0];
+        let error = recomputer
+            .curve(r.n as usize, &r.ground, &r.adjacency, &broken, &mut curve)
+            .unwrap_err();
+        assert!(!error.is_empty());
     }
 }

@@ -25,10 +25,10 @@ use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 use linksmith_mech::links::LinksArrays;
 
 use crate::error::{Error, Result};
-use crate::format::{CURVE_POINTS, MAX_JOINTS};
+use crate::format::{CURVE_POINTS, Layout, MAX_JOINTS};
 use crate::generate::{SHARDS_DIR, ShardWriter, write_manifest};
-use crate::generator::{FULL_STEPS, Record, mechanism_from_row};
-use crate::manifest::{FORMAT_NAME, FORMAT_VERSION, Manifest, Source, SplitRule, Statistics};
+use crate::generator::{FULL_STEPS, Record, RecordCurve, mechanism_from_row};
+use crate::manifest::{FORMAT_NAME, Manifest, Source, SplitRule, Statistics};
 use crate::shape::ShapeWorkspace;
 
 /// Rows per shard of an imported atlas.
@@ -207,7 +207,7 @@ fn import_row(
         ground,
         adjacency,
         positions,
-        curve: worker.curve.clone().into_boxed_slice(),
+        curve: RecordCurve::Full(worker.curve.clone().into_boxed_slice()),
         frame: [
             shape.frame.centroid[0],
             shape.frame.centroid[1],
@@ -261,7 +261,14 @@ fn write_import(
                 shards.push(writer.take().expect("checked").finish()?);
             }
             if writer.is_none() {
-                writer = Some(ShardWriter::create(shards_dir, shards.len(), stored)?);
+                // Imports keep the full layout: their curves are stored as computed here,
+                // not recomputed from the rows later.
+                writer = Some(ShardWriter::create(
+                    shards_dir,
+                    shards.len(),
+                    stored,
+                    Layout::Full,
+                )?);
             }
             let n = record.n as usize;
             *statistics.counts_by_joints.entry(n).or_default() += 1;
@@ -280,7 +287,8 @@ fn write_import(
     }
     let manifest = Manifest {
         format: FORMAT_NAME.into(),
-        format_version: FORMAT_VERSION,
+        format_version: Layout::Full.format_version(),
+        layout: Layout::Full,
         created_by: format!("linksmith-atlas {}", env!("CARGO_PKG_VERSION")),
         count: stored,
         max_joints: MAX_JOINTS,

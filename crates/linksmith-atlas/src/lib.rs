@@ -22,7 +22,7 @@
 //! let options = GenerateOptions { count: 10_000, seed: 7, ..Default::default() };
 //! generate(dir, &options, &|_| {}, &AtomicBool::new(false)).unwrap();
 //! let atlas = Atlas::open(dir).unwrap();
-//! let curve = atlas.curve(0); // 200 points, centred, unit RMS radius
+//! let curve = atlas.curve(0); // 200 points, centred, unit RMS radius (recomputed: compact)
 //! let mechanism = atlas.mechanism(0); // validated linksmith_mech::Mechanism
 //! # let _ = (curve, mechanism);
 //! ```
@@ -45,8 +45,9 @@ mod topology;
 
 use std::path::PathBuf;
 
-pub use atlas::{Atlas, OpenOptions};
+pub use atlas::{Atlas, OpenOptions, ScanCurve};
 pub use error::{Error, Result};
+pub use format::Layout;
 pub use generate::{GenerateProgress, GenerateSummary, SHARDS_DIR, STATE_FILE, generate};
 pub use generator::{CHUNK_SIZE, CRANK_PIVOT, CRANK_TIP, FULL_STEPS, GENERATOR_REVISION};
 pub use import::{IMPORT_SHARD_SIZE, ImportSummary, import_links};

@@ -9,10 +9,12 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::format::Layout;
 use crate::options::GenerateOptions;
 
-/// Version of the on-disk format this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// Newest on-disk format version this build writes and reads: 1 is the full layout, 2 the
+/// compact one ([`crate::format::Layout::format_version`]).
+pub const FORMAT_VERSION: u32 = 2;
 /// The `format` field of every manifest.
 pub const FORMAT_NAME: &str = "linksmith-atlas";
 /// Name of the manifest file in an atlas directory.
@@ -267,8 +269,11 @@ pub enum Source {
 pub struct Manifest {
     /// Always `"linksmith-atlas"`.
     pub format: String,
-    /// [`FORMAT_VERSION`] at writing.
+    /// The layout's format version ([`Layout::format_version`]).
     pub format_version: u32,
+    /// How curves are stored (absent in version 1 manifests: full).
+    #[serde(default = "Layout::legacy")]
+    pub layout: Layout,
     /// The writing program and version.
     pub created_by: String,
     /// Mechanisms in the atlas.
@@ -326,18 +331,25 @@ impl Manifest {
                 path: path.to_path_buf(),
                 message: "no \"format_version\" number".into(),
             })?;
-        if version != u64::from(FORMAT_VERSION) {
+        let Some(layout) = Layout::of_version(version) else {
             return Err(Error::Version {
                 path: path.to_path_buf(),
                 found: u32::try_from(version).unwrap_or(u32::MAX),
                 expected: FORMAT_VERSION,
             });
-        }
+        };
         let manifest: Manifest = serde_json::from_value(value).map_err(|e| Error::Manifest {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let problem = if manifest.max_joints != crate::format::MAX_JOINTS {
+        let problem = if manifest.layout != layout {
+            Some(format!(
+                "layout {} in a format version {version} manifest (version {} is {})",
+                manifest.layout,
+                layout.format_version(),
+                layout
+            ))
+        } else if manifest.max_joints != crate::format::MAX_JOINTS {
             Some(format!(
                 "max_joints is {}, expected 20",
                 manifest.max_joints

@@ -7,7 +7,7 @@ use std::ops::RangeInclusive;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::format::MAX_JOINTS;
+use crate::format::{Layout, MAX_JOINTS};
 
 /// What to generate. `Default` gives the defaults; every field is documented with
 /// its default.
@@ -46,6 +46,11 @@ pub struct GenerateOptions {
     pub duplicate_resolution: f64,
     /// Generator chunks per shard (default 64, i.e. about 65,536 mechanisms per shard).
     pub chunks_per_shard: usize,
+    /// How curves are stored (default [`Layout::Compact`]; options recorded before layouts
+    /// existed read as [`Layout::Full`], which is what those atlases hold). The layout
+    /// changes the files, never the mechanisms or their curves.
+    #[serde(default = "Layout::legacy")]
+    pub layout: Layout,
 }
 
 impl Default for GenerateOptions {
@@ -65,6 +70,7 @@ impl Default for GenerateOptions {
             deduplicate: true,
             duplicate_resolution: 0.002,
             chunks_per_shard: 64,
+            layout: Layout::default(),
         }
     }
 }

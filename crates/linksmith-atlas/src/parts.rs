@@ -18,7 +18,7 @@
 //! | file | content |
 //! |---|---|
 //! | `part.json` | [`PartManifest`]: options, shard, chunk range, sizes and CRC-32 of every file |
-//! | `rows/*.npy` | the shard files of [`crate::format`], one row per generated mechanism, `CHUNK_SIZE` per chunk; `ids.npy` holds each row's duplicate hash |
+//! | `rows/*.npy` | the shard files of [`crate::format`] in the options' layout, one row per generated mechanism, `CHUNK_SIZE` per chunk; `ids.npy` holds each row's duplicate hash |
 //! | `chunk_stats.npy` | `<u8`, `(chunks, 21, 11)`: per chunk and joint count, the generator counters in [`crate::JointStatistics`] field order |
 //!
 //! A part is written into a temporary directory beside its target and renamed into place
@@ -38,10 +38,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::format::{self, FIELDS, Field, HEADER_BYTES, MAX_JOINTS, npy_header};
+use crate::format::{self, Field, HEADER_BYTES, Layout, MAX_JOINTS, npy_header, slot};
 use crate::generate::{GenerateProgress, GenerateSummary, ShardWriter, run_generation};
-use crate::generator::{CHUNK_SIZE, ChunkOutput, GENERATOR_REVISION, Plan, Record, Worker};
-use crate::manifest::{FORMAT_VERSION, FileEntry, JointStatistics};
+use crate::generator::{
+    CHUNK_SIZE, ChunkOutput, GENERATOR_REVISION, Plan, Record, RecordCurve, Worker,
+};
+use crate::manifest::{FileEntry, JointStatistics};
 use crate::options::GenerateOptions;
 
 /// `format` of a part's manifest.
@@ -170,7 +172,7 @@ pub fn generate_part(
     let chunks = [range.start as u64, range.end as u64];
     let manifest = PartManifest {
         format: PART_FORMAT.into(),
-        format_version: FORMAT_VERSION,
+        format_version: options.layout.format_version(),
         generator_revision: GENERATOR_REVISION,
         options: options.clone(),
         chunk_size: CHUNK_SIZE,
@@ -301,7 +303,7 @@ fn write_part_rows(
     start: Instant,
 ) -> Result<BTreeMap<String, FileEntry>> {
     let plan = Plan::new(options);
-    let mut rows = ShardWriter::create_named(temp, ROWS_DIR.into(), 0)?;
+    let mut rows = ShardWriter::create_named(temp, ROWS_DIR.into(), 0, options.layout)?;
     let mut stats =
         Vec::with_capacity(((chunks[1] - chunks[0]) as usize) * STATS_FIELD.row_bytes());
     let window = (rayon::current_num_threads() * 2).max(2) as u64;
@@ -367,7 +369,7 @@ fn write_part_rows(
 struct Part {
     dir: PathBuf,
     manifest: PartManifest,
-    /// In [`FIELDS`] order.
+    /// In the order of the layout's fields.
     rows: Vec<Mmap>,
     stats: Mmap,
 }
@@ -438,15 +440,20 @@ fn open_part(dir: &Path) -> Result<Part> {
         });
     }
     let manifest = read_part_manifest(&manifest_path)?;
-    if manifest.format_version != FORMAT_VERSION
+    let layout = manifest.options.layout;
+    if manifest.format_version != layout.format_version()
         || manifest.generator_revision != GENERATOR_REVISION
         || manifest.chunk_size != CHUNK_SIZE
     {
         return Err(Error::PartMismatch {
             path: dir.to_path_buf(),
             message: format!(
-                "was written by atlas format {} generator revision {} with chunks of {}; this build has {FORMAT_VERSION}, {GENERATOR_REVISION} and {CHUNK_SIZE}: regenerate it",
-                manifest.format_version, manifest.generator_revision, manifest.chunk_size
+                "was written by atlas format {} generator revision {} with chunks of {}; this build has {} ({} layout), {GENERATOR_REVISION} and {CHUNK_SIZE}: regenerate it",
+                manifest.format_version,
+                manifest.generator_revision,
+                manifest.chunk_size,
+                layout.format_version(),
+                layout
             ),
         });
     }
@@ -484,7 +491,8 @@ fn open_part(dir: &Path) -> Result<Part> {
         }
         Ok(map)
     };
-    let rows = FIELDS
+    let rows = layout
+        .fields()
         .iter()
         .map(|field| {
             map(
@@ -512,20 +520,31 @@ impl Part {
     fn chunk(&self, c: u64) -> ChunkOutput {
         let k = (c - self.manifest.chunks[0]) as usize;
         let rows = k * CHUNK_SIZE..(k + 1) * CHUNK_SIZE;
-        let hashes: &[u64] = self.data(0);
-        let joints: &[u8] = self.data(1);
-        let ground: &[[u8; MAX_JOINTS]] = self.data(2);
-        let adjacency: &[[u32; MAX_JOINTS]] = self.data(3);
-        let positions: &[[[f32; 2]; MAX_JOINTS]] = self.data(4);
-        let curves: &[[f32; 2]] = self.data(5);
-        let frames: &[[f64; 3]] = self.data(6);
+        let hashes: &[u64] = self.data(slot::IDS);
+        let joints: &[u8] = self.data(slot::JOINTS);
+        let ground: &[[u8; MAX_JOINTS]] = self.data(slot::GROUND);
+        let adjacency: &[[u32; MAX_JOINTS]] = self.data(slot::ADJACENCY);
+        let positions: &[[[f32; 2]; MAX_JOINTS]] = self.data(slot::POSITIONS);
+        let frames: &[[f64; 3]] = self.data(slot::FRAMES);
+        let curve = |r: usize| match self.manifest.options.layout {
+            Layout::Full => {
+                let curves: &[[f32; 2]] = self.data(slot::CURVE);
+                let points = format::CURVE_POINTS;
+                RecordCurve::Full(curves[r * points..(r + 1) * points].into())
+            }
+            Layout::Compact => {
+                let scans: &[[half::f16; 2]] = self.data(slot::CURVE);
+                let points = format::SCAN_POINTS;
+                RecordCurve::Scan(scans[r * points..(r + 1) * points].into())
+            }
+        };
         let records = rows
             .map(|r| Record {
                 n: joints[r],
                 ground: ground[r],
                 adjacency: adjacency[r],
                 positions: positions[r],
-                curve: curves[r * format::CURVE_POINTS..(r + 1) * format::CURVE_POINTS].into(),
+                curve: curve(r),
                 frame: frames[r],
                 hash: hashes[r],
             })

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 mod common;
 
 use common::snapshot;
-use linksmith_atlas::{Atlas, Error, GenerateOptions, Split, generate};
+use linksmith_atlas::{Atlas, Error, GenerateOptions, Layout, Split, generate};
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
 
 fn options(count: usize) -> GenerateOptions {
@@ -118,55 +118,69 @@ fn same_atlas_whatever_the_thread_count() {
 
 #[test]
 fn an_interrupted_generation_resumes_to_the_same_bytes() {
-    let options = options(2500);
-    let whole = tempfile::tempdir().unwrap();
-    run(whole.path(), &options, 2).unwrap();
+    // The full layout rebuilds the duplicate filter from stored curves, the compact one
+    // from stored hashes.
+    for layout in Layout::ALL {
+        let options = GenerateOptions {
+            layout,
+            ..options(2500)
+        };
+        let whole = tempfile::tempdir().unwrap();
+        run(whole.path(), &options, 2).unwrap();
 
-    let parts = tempfile::tempdir().unwrap();
-    let dir = parts.path().join("atlas");
-    let cancel = AtomicBool::new(false);
-    let reports = std::sync::atomic::AtomicUsize::new(0);
-    let progress = |_| {
-        // Stop after the second window.
-        if reports.fetch_add(1, Ordering::SeqCst) == 1 {
-            cancel.store(true, Ordering::SeqCst);
-        }
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
-    let error = pool
-        .install(|| generate(&dir, &options, &progress, &cancel))
-        .unwrap_err();
-    assert!(matches!(error, Error::Cancelled { .. }), "{error}");
-    assert!(error.to_string().contains("run the same command again"));
-    let open_error = Atlas::open(&dir).unwrap_err();
-    assert!(
-        matches!(open_error, Error::Incomplete { .. }),
-        "{open_error}"
-    );
-    assert!(open_error.to_string().contains("resume"));
+        let parts = tempfile::tempdir().unwrap();
+        let dir = parts.path().join("atlas");
+        let cancel = AtomicBool::new(false);
+        let reports = std::sync::atomic::AtomicUsize::new(0);
+        let progress = |_| {
+            // Stop after the second window.
+            if reports.fetch_add(1, Ordering::SeqCst) == 1 {
+                cancel.store(true, Ordering::SeqCst);
+            }
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let error = pool
+            .install(|| generate(&dir, &options, &progress, &cancel))
+            .unwrap_err();
+        assert!(matches!(error, Error::Cancelled { .. }), "{error}");
+        assert!(error.to_string().contains("run the same command again"));
+        let open_error = Atlas::open(&dir).unwrap_err();
+        assert!(
+            matches!(open_error, Error::Incomplete { .. }),
+            "{open_error}"
+        );
+        assert!(open_error.to_string().contains("resume"));
 
-    // Other options do not resume it.
-    let other = GenerateOptions {
-        seed: 12,
-        ..options.clone()
-    };
-    let mismatch = generate(&dir, &other, &|_| {}, &AtomicBool::new(false)).unwrap_err();
-    assert!(
-        matches!(mismatch, Error::ResumeMismatch { .. }),
-        "{mismatch}"
-    );
-    assert!(mismatch.to_string().contains("seed"), "{mismatch}");
+        // Other options do not resume it.
+        let other = GenerateOptions {
+            seed: 12,
+            ..options.clone()
+        };
+        let mismatch = generate(&dir, &other, &|_| {}, &AtomicBool::new(false)).unwrap_err();
+        assert!(
+            matches!(mismatch, Error::ResumeMismatch { .. }),
+            "{mismatch}"
+        );
+        assert!(mismatch.to_string().contains("seed"), "{mismatch}");
+        // Nor does the other layout.
+        let other = GenerateOptions {
+            layout: Layout::ALL.into_iter().find(|l| *l != layout).unwrap(),
+            ..options.clone()
+        };
+        let mismatch = generate(&dir, &other, &|_| {}, &AtomicBool::new(false)).unwrap_err();
+        assert!(mismatch.to_string().contains("layout"), "{mismatch}");
 
-    let summary = generate(&dir, &options, &|_| {}, &AtomicBool::new(false)).unwrap();
-    assert!(summary.resumed > 0);
-    assert_eq!(snapshot(whole.path()), snapshot(&dir));
+        let summary = generate(&dir, &options, &|_| {}, &AtomicBool::new(false)).unwrap();
+        assert!(summary.resumed > 0);
+        assert_eq!(snapshot(whole.path()), snapshot(&dir));
 
-    // A finished atlas is not overwritten.
-    let again = generate(&dir, &options, &|_| {}, &AtomicBool::new(false)).unwrap_err();
-    assert!(matches!(again, Error::OutputExists { .. }), "{again}");
+        // A finished atlas is not overwritten.
+        let again = generate(&dir, &options, &|_| {}, &AtomicBool::new(false)).unwrap_err();
+        assert!(matches!(again, Error::OutputExists { .. }), "{again}");
+    }
 }
 
 #[test]

@@ -9,7 +9,7 @@ mod common;
 
 use common::snapshot;
 use linksmith_atlas::{
-    Error, GenerateOptions, ShardSpec, generate, generate_part, merge_parts, planned_chunks,
+    Error, GenerateOptions, Layout, ShardSpec, generate, generate_part, merge_parts, planned_chunks,
 };
 
 fn options(count: usize) -> GenerateOptions {
@@ -60,6 +60,43 @@ fn parts(
             dir
         })
         .collect()
+}
+
+#[test]
+fn merged_full_layout_parts_are_the_single_process_atlas() {
+    // The other tests use the default (compact) layout; full parts carry whole curves.
+    let options = GenerateOptions {
+        layout: Layout::Full,
+        ..options(3000)
+    };
+    let whole = tempfile::tempdir().unwrap();
+    generate(whole.path(), &options, &|_| {}, &AtomicBool::new(false)).unwrap();
+    let work = tempfile::tempdir().unwrap();
+    let dirs = parts(work.path(), &options, 2, None, 2);
+    assert!(dirs[0].join("rows").join("curves.npy").exists());
+    let merged = work.path().join("atlas");
+    merge_parts(&merged, &dirs, &|_| {}, &AtomicBool::new(false)).unwrap();
+    assert_same(whole.path(), &merged);
+    // Parts of one layout do not merge with parts of the other.
+    let compact = parts(
+        &work.path().join("compact"),
+        &GenerateOptions {
+            layout: Layout::Compact,
+            ..options.clone()
+        },
+        2,
+        None,
+        2,
+    );
+    let mixed = [dirs[0].clone(), compact[1].clone()];
+    let err = merge_parts(
+        &work.path().join("mixed"),
+        &mixed,
+        &|_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("layout"), "{err}");
 }
 
 #[test]
@@ -150,7 +187,7 @@ fn bad_part_sets_are_refused_naming_the_part() {
         "{err}"
     );
     // A corrupted part fails its checksum.
-    let curves = dirs[1].join("rows").join("curves.npy");
+    let curves = dirs[1].join("rows").join("positions.npy");
     let mut bytes = std::fs::read(&curves).unwrap();
     let last = bytes.len() - 1;
     bytes[last] ^= 1;

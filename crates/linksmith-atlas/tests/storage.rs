@@ -4,19 +4,25 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use linksmith_atlas::{Atlas, Error, GenerateOptions, OpenOptions, generate};
+use linksmith_atlas::{Atlas, Error, GenerateOptions, Layout, OpenOptions, ScanCurve, generate};
 use ndarray_npy::ReadNpyExt;
 
-fn small_atlas() -> tempfile::TempDir {
+fn atlas_of(layout: Layout) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let options = GenerateOptions {
         count: 600,
         seed: 5,
         joints: 4..=12,
+        layout,
         ..GenerateOptions::default()
     };
     generate(dir.path(), &options, &|_| {}, &AtomicBool::new(false)).unwrap();
     dir
+}
+
+/// A full-layout atlas (the one with `curves.npy`).
+fn small_atlas() -> tempfile::TempDir {
+    atlas_of(Layout::Full)
 }
 
 fn shard_file(dir: &Path, name: &str) -> PathBuf {
@@ -42,6 +48,103 @@ fn shards_are_plain_npy_files() {
     let ids = ndarray::Array1::<u64>::read_npy(file).unwrap();
     assert_eq!(ids[42], 42);
     assert_eq!(atlas.id(42), 42);
+}
+
+#[test]
+fn a_compact_atlas_is_the_full_one_with_curves_recomputed() {
+    let (full_dir, compact_dir) = (atlas_of(Layout::Full), atlas_of(Layout::Compact));
+    let (full, compact) = (
+        Atlas::open(full_dir.path()).unwrap(),
+        Atlas::open(compact_dir.path()).unwrap(),
+    );
+    assert_eq!(
+        (full.layout(), compact.layout()),
+        (Layout::Full, Layout::Compact)
+    );
+    assert_eq!(compact.manifest().format_version, 2);
+    assert_eq!(full.manifest().format_version, 1);
+    assert_eq!(compact.len(), full.len());
+    // The shared files are the same bytes: the layout never changes the mechanisms.
+    for name in [
+        "ids.npy",
+        "joints.npy",
+        "ground.npy",
+        "adjacency.npy",
+        "positions.npy",
+        "frames.npy",
+    ] {
+        assert_eq!(
+            std::fs::read(shard_file(full_dir.path(), name)).unwrap(),
+            std::fs::read(shard_file(compact_dir.path(), name)).unwrap(),
+            "{name}"
+        );
+    }
+    assert!(!shard_file(compact_dir.path(), "curves.npy").exists());
+    let bytes = |a: &Atlas| a.manifest().total_bytes() as f64 / a.len() as f64;
+    assert!(
+        bytes(&compact) < 600.0 && bytes(&full) > 1800.0,
+        "{} {}",
+        bytes(&compact),
+        bytes(&full)
+    );
+    let mut buffer = [[0.0f32; 2]; 50];
+    for i in 0..full.len() {
+        // Recomputed curves are the stored ones bit for bit.
+        let (a, b) = (full.curve(i), compact.curve(i));
+        assert!(
+            a.iter()
+                .zip(b.iter())
+                .all(|(p, q)| p[0].to_bits() == q[0].to_bits() && p[1].to_bits() == q[1].to_bits()),
+            "curve {i}"
+        );
+        // The scan curve is every 4th point, to half precision (unit-RMS curves: < 3e-3).
+        let ScanCurve::Half(half) = compact.scan_curve(i) else {
+            panic!("a compact atlas scans half-precision curves");
+        };
+        assert_eq!(half.len(), 50);
+        let scan = compact.scan_curve(i).points(&mut buffer);
+        for (k, p) in scan.iter().enumerate() {
+            let q = a[4 * k];
+            assert!((p[0] - q[0]).abs() <= 2e-3 * q[0].abs().max(1.0), "{i} {k}");
+            assert!((p[1] - q[1]).abs() <= 2e-3 * q[1].abs().max(1.0), "{i} {k}");
+        }
+        assert!(matches!(full.scan_curve(i), ScanCurve::Full(c) if c.len() == 200));
+    }
+    // Whole shards, as the Python package reads them.
+    assert_eq!(
+        full.shard_curves(0).unwrap(),
+        compact.shard_curves(0).unwrap()
+    );
+    // The scan file is a numpy half-precision array.
+    let scan = std::fs::read(shard_file(compact_dir.path(), "scan.npy")).unwrap();
+    let header = String::from_utf8_lossy(&scan[..128]).into_owned();
+    assert!(
+        header.contains("'<f2'") && header.contains("(600, 50, 2)"),
+        "{header}"
+    );
+}
+
+#[test]
+fn an_altered_compact_row_is_an_error_naming_it() {
+    let dir = atlas_of(Layout::Compact);
+    let path = shard_file(dir.path(), "positions.npy");
+    let mut bytes = std::fs::read(&path).unwrap();
+    // Mechanism 3's last joint becomes NaN (positions rows are 20 x 2 f32 after the
+    // 128-byte header).
+    let atlas = Atlas::open(dir.path()).unwrap();
+    let joint = atlas.joint_count(3) - 1;
+    drop(atlas);
+    let at = 128 + 3 * 160 + joint * 8;
+    bytes[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let atlas = Atlas::open(dir.path()).unwrap();
+    let error = atlas.try_curve(3).unwrap_err();
+    assert!(
+        matches!(error, Error::InvalidMechanism { index: 3, .. }),
+        "{error}"
+    );
+    assert!(atlas.try_curve(2).is_ok());
+    assert!(atlas.shard_curves(0).is_err());
 }
 
 #[test]
@@ -115,6 +218,11 @@ fn another_format_version_is_refused() {
     let error = Atlas::open(dir.path()).unwrap_err();
     assert!(matches!(error, Error::Version { found: 99, .. }), "{error}");
     assert!(error.to_string().contains("version 99"), "{error}");
+    // A version whose layout contradicts the manifest's.
+    manifest["format_version"] = serde_json::json!(2);
+    std::fs::write(&path, manifest.to_string()).unwrap();
+    let error = Atlas::open(dir.path()).unwrap_err();
+    assert!(error.to_string().contains("layout full"), "{error}");
 }
 
 #[test]

@@ -125,7 +125,7 @@ pub fn training_batch(
                 seed ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15)
                     ^ (k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03),
             );
-            let full = augment_closed(atlas.curve(index), &mut rng);
+            let full = augment_closed(&atlas.curve(index), &mut rng);
             let fraction = rng.random_range(PARTIAL_RANGE.0..=PARTIAL_RANGE.1);
             let start = rng.random_range(0..full.len());
             let partial = partial_arc(&full, start, fraction);

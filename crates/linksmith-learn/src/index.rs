@@ -258,8 +258,9 @@ pub fn build_index(
         let embeddings = match source {
             IndexSource::Mechanism => encoder.embed_mechanisms(atlas, &batch),
             IndexSource::Curve => {
+                // In parallel: a compact atlas recomputes each curve by simulation.
                 let curves: Vec<Vec<[f64; 2]>> = batch
-                    .iter()
+                    .par_iter()
                     .map(|&i| crate::batch::atlas_curve_f64(atlas, i))
                     .collect();
                 encoder.embed_full(&curves)

@@ -187,7 +187,8 @@ impl ExactRetriever {
     }
 
     fn spectrum_of(&self, atlas: &Atlas, index: usize, plan: &mut Plan) {
-        let curve = atlas.curve(index);
+        let mut buffer = [[0.0f32; 2]; linksmith_atlas::format::SCAN_POINTS];
+        let curve = atlas.scan_curve(index).points(&mut buffer);
         let n = plan.n;
         let mut points = std::mem::take(&mut plan.points);
         coarse(

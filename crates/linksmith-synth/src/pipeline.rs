@@ -1004,9 +1004,10 @@ fn rerank(
             if cancel.load(Ordering::Relaxed) {
                 return None.into_iter().chain(None);
             }
+            // Once per candidate: a compact atlas recomputes it by simulation.
+            let stored = atlas.curve(candidate.atlas_index);
             let sub_arc = stroke.as_ref().and_then(|stroke| {
-                let stored = atlas.curve(candidate.atlas_index).len();
-                let curve = atlas_curve(atlas, candidate.atlas_index, stored);
+                let curve = curve_at(&stored, stored.len());
                 let found = linksmith_curve::register_sub_arc(
                     stroke,
                     &curve,
@@ -1028,11 +1029,7 @@ fn rerank(
                 };
                 Some((found.residual, candidate.atlas_index, registration))
             });
-            let curve = atlas_curve(
-                atlas,
-                candidate.atlas_index,
-                target.registration_query.len(),
-            );
+            let curve = curve_at(&stored, target.registration_query.len());
             let whole_loop = register(
                 &target.registration_query,
                 &curve,
@@ -1368,8 +1365,12 @@ fn refine_all(
 /// Atlas curve `index` in f64, at `points` points (resampled only if the atlas stores
 /// another count).
 fn atlas_curve(atlas: &Atlas, index: usize, points: usize) -> Vec<[f64; 2]> {
-    let curve: Vec<[f64; 2]> = atlas
-        .curve(index)
+    curve_at(&atlas.curve(index), points)
+}
+
+/// A stored atlas curve in f64, at `points` points (resampled only if it has another count).
+fn curve_at(stored: &[[f32; 2]], points: usize) -> Vec<[f64; 2]> {
+    let curve: Vec<[f64; 2]> = stored
         .iter()
         .map(|p| [f64::from(p[0]), f64::from(p[1])])
         .collect();
