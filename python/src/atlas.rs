@@ -54,10 +54,13 @@ impl PyAtlas {
 
     /// Generates (or resumes) an atlas of `count` mechanisms in `path`, seeded: the same
     /// seed and count give the same bytes whatever the thread count. Joint counts from
-    /// `min_joints` to `max_joints` (the default atlas's 5..20). `progress` gets the
-    /// library's progress events as JSON text.
+    /// `min_joints` to `max_joints` (the default atlas's 5..20). `layout` is `"compact"`
+    /// (501 bytes per mechanism, curves recomputed when read) or `"full"` (1,893 bytes,
+    /// curves lent without copying). `progress` gets the library's progress events as JSON
+    /// text.
     #[staticmethod]
-    #[pyo3(signature = (path, count, seed = 0, min_joints = 5, max_joints = 20, progress = None))]
+    #[pyo3(signature = (path, count, seed = 0, min_joints = 5, max_joints = 20, layout = "compact", progress = None))]
+    #[allow(clippy::too_many_arguments)]
     fn generate(
         py: Python<'_>,
         path: PathBuf,
@@ -65,11 +68,16 @@ impl PyAtlas {
         seed: u64,
         min_joints: usize,
         max_joints: usize,
+        layout: &str,
         progress: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let layout: linksmith_atlas::Layout = layout
+            .parse()
+            .map_err(|e: String| pyo3::exceptions::PyValueError::new_err(format!("layout: {e}")))?;
         let options = linksmith_atlas::GenerateOptions {
             seed,
             joints: min_joints..=max_joints,
+            layout,
             ..linksmith_app::atlas::default_atlas_options(count)
         };
         options.validate().map_err(value_error)?;
@@ -84,6 +92,12 @@ impl PyAtlas {
 
     fn __len__(&self) -> usize {
         self.inner.len()
+    }
+
+    /// How the atlas stores its curves: `"compact"` or `"full"`.
+    #[getter]
+    fn layout(&self) -> &'static str {
+        self.inner.layout().name()
     }
 
     /// Mechanism `index` (negative counts from the end).

@@ -42,6 +42,17 @@ def atlas_dir(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def full_atlas(tmp_path_factory):
+    """The same mechanisms as `atlas`, in the full layout (curves stored, lent zero-copy)."""
+    import linksmith
+
+    path = tmp_path_factory.mktemp("atlas-full") / "atlas"
+    return linksmith.Atlas.generate(
+        path, 3000, seed=11, min_joints=5, max_joints=10, layout="full", progress=None
+    )
+
+
+@pytest.fixture(scope="session")
 def atlas(atlas_dir):
     import linksmith
 

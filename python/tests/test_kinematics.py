@@ -142,7 +142,8 @@ def test_mechanism_json_round_trip_and_errors():
         linksmith.simulate(mechanism, [0.0, np.inf])
 
 
-def test_atlas_indexing_and_zero_copy_curves(atlas):
+def test_atlas_indexing_and_zero_copy_curves(atlas, full_atlas):
+    assert (atlas.layout, full_atlas.layout) == ("compact", "full")
     assert len(atlas) == 3000
     first, last = atlas[0], atlas[-1]
     assert isinstance(first, linksmith.Mechanism) and 5 <= last.joints <= 10
@@ -155,12 +156,18 @@ def test_atlas_indexing_and_zero_copy_curves(atlas):
     counts = atlas.joint_counts()
     assert counts.shape == (3000,) and counts[0] == first.joints
     start, stop = atlas.shard_range(0)
-    curves = atlas.shard_curves(0)
+    # A compact atlas recomputes its curves: the full layout's stored ones, bit for bit.
+    recomputed = atlas.shard_curves(0)
+    assert recomputed.shape == (stop - start, 200, 2) and not recomputed.flags.writeable
+    curves = full_atlas.shard_curves(0)
     assert curves.shape[0] == stop - start and curves.dtype == np.float32
     assert not curves.flags.writeable and not curves.flags.owndata
+    np.testing.assert_array_equal(curves, recomputed)
     np.testing.assert_array_equal(curves[5], atlas.curve(start + 5))
+    with pytest.raises(ValueError, match="full or compact"):
+        linksmith.Atlas.generate(atlas.path.parent / "bad", 10, layout="half")
     # The view keeps the atlas alive.
-    reopened = linksmith.Atlas.open(atlas.path)
+    reopened = linksmith.Atlas.open(full_atlas.path)
     view = reopened.shard_curves(0)
     ref = weakref.ref(reopened) if hasattr(reopened, "__weakref__") else None
     del reopened

@@ -2,11 +2,14 @@
 //! range 8..20, all threads of the pool), end to end: generation, the 2000-step full-turn
 //! check, curve processing, duplicate removal and writing the shards to a temporary
 //! directory. Also the disk size per mechanism, the projected time and size of a
-//! 1,000,000-mechanism atlas, and the acceptance rate per joint count.
+//! 1,000,000-mechanism atlas, the acceptance rate per joint count, and how fast a compact
+//! atlas recomputes curves (what its readers pay instead of storing them).
 
 use std::sync::atomic::AtomicBool;
 
-use linksmith_atlas::{GenerateOptions, generate};
+use std::time::Instant;
+
+use linksmith_atlas::{Atlas, GenerateOptions, generate};
 use serde_json::json;
 
 use crate::{Record, Reporter};
@@ -26,15 +29,29 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
     let cpu = process_cpu_seconds()
         .zip(cpu_before)
         .map(|(after, before)| after - before);
+    let recompute = result
+        .as_ref()
+        .ok()
+        .map(|_| curve_recompute_rate(&dir, quick));
     let _ = std::fs::remove_dir_all(&dir);
     let summary = result?;
     let joints = format!("{}..{}", options.joints.start(), options.joints.end());
+    let layout = options.layout;
     let parameters = |extra: serde_json::Value| {
         crate::merged(
-            json!({"threads": threads, "joints": joints, "count": count}),
+            json!({"threads": threads, "joints": joints, "count": count, "layout": layout}),
             extra,
         )
     };
+    if let Some(rate) = recompute.transpose()? {
+        reporter.emit(Record {
+            bench: "atlas",
+            metric: "curve_recomputes_per_s_per_core",
+            value: rate.0,
+            unit: "1/s",
+            parameters: parameters(json!({"curves": rate.1, "threads": 1})),
+        })?;
+    }
     let total = summary.statistics.generator_total();
     reporter.emit(Record {
         bench: "atlas",
@@ -94,6 +111,21 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
         })?;
     }
     Ok(())
+}
+
+/// Curves a compact atlas recomputes per second on one thread (`Atlas::curve`: the row's
+/// mechanism, the 2000-step simulation, the resampling), and how many were timed.
+fn curve_recompute_rate(dir: &std::path::Path, quick: bool) -> anyhow::Result<(f64, usize)> {
+    let atlas = Atlas::open(dir)?;
+    let curves = atlas.len().min(if quick { 500 } else { 20_000 });
+    let started = Instant::now();
+    let mut checksum = 0.0f32;
+    for index in 0..curves {
+        checksum += atlas.try_curve(index)?[0][0];
+    }
+    let seconds = started.elapsed().as_secs_f64();
+    std::hint::black_box(checksum);
+    Ok((curves as f64 / seconds.max(1e-9), curves))
 }
 
 /// User + system CPU time of this process (Linux `/proc/self/stat`, 100 ticks per second).

@@ -1,5 +1,8 @@
 //! The exact FFT ordered-distance retriever (see the crate docs for the method).
 
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+
 use linksmith_atlas::Atlas;
 use linksmith_curve::correlation::{Complex64, Correlator};
 use rayon::prelude::*;
@@ -13,6 +16,9 @@ pub struct ExactRetriever {
     pub resolution: usize,
     /// Harmonics `-h..=h` used by the lower bound (default 6).
     pub harmonics: usize,
+    /// Rows per search shard: the unit of parallel work and of the memory a thread holds
+    /// (one 16-byte bound per row; default 65,536). The result does not depend on it.
+    pub shard_rows: usize,
 }
 
 impl Default for ExactRetriever {
@@ -20,12 +26,15 @@ impl Default for ExactRetriever {
         Self {
             resolution: 50,
             harmonics: 6,
+            shard_rows: 65_536,
         }
     }
 }
 
 /// Most harmonics the lower bound may use.
 const MAX_HARMONICS: usize = 32;
+/// Exact scores a search shard computes between two shares of what it found.
+const PUBLISH_EVERY: usize = 256;
 
 /// Subsamples a closed curve to `n` points by arc-length-free index interpolation (atlas
 /// curves are already equidistant), then centres it and scales it to unit RMS radius.
@@ -228,76 +237,80 @@ impl Retriever for ExactRetriever {
         let spectra = self.query_spectra(query, &mut plan);
         let eligible = |index: usize| query.eligible(atlas, index);
 
-        // Pass 1: lower bounds for every eligible curve, in parallel chunks.
-        const CHUNK: usize = 4096;
-        let chunks: Vec<Vec<(f64, u32)>> = (0..atlas.len().div_ceil(CHUNK))
-            .into_par_iter()
-            .map_init(
-                || Plan::new(self.resolution),
-                |plan, chunk| {
-                    let start = chunk * CHUNK;
-                    let end = (start + CHUNK).min(atlas.len());
-                    (start..end)
-                        .filter(|&i| eligible(i))
-                        .map(|i| {
-                            self.spectrum_of(atlas, i, plan);
-                            (self.lower_bound(&plan.spectrum, &spectra), i as u32)
-                        })
-                        .collect()
-                },
-            )
-            .collect();
-        let mut bounds: Vec<(f64, u32)> = chunks.into_iter().flatten().collect();
-        if bounds.is_empty() {
+        // Per shard of the atlas's rows, in parallel: lower bounds for the shard's eligible
+        // curves, then exact scores in increasing order of bound until the next bound
+        // exceeds the running count-th best exact score over every shard scored so far
+        // (shared, so shards met later prune against what the earlier ones found). The
+        // result is the exact top count whatever the order shards run in: a curve is only
+        // skipped when its bound, hence its score, is above a score that count others beat.
+        // Memory is one shard's bounds per thread, whatever the atlas size.
+        let order = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        let by_score = |a: &Candidate, b: &Candidate| {
+            a.score
+                .total_cmp(&b.score)
+                .then(a.atlas_index.cmp(&b.atlas_index))
+        };
+        let best: Mutex<Vec<Candidate>> = Mutex::new(Vec::with_capacity(2 * count));
+        // The count-th best score so far as f64 bits (non-negative, so bits order as values).
+        let threshold = AtomicU64::new(f64::INFINITY.to_bits());
+        let eligible_total = AtomicUsize::new(0);
+        let publish = |found: &mut Vec<Candidate>| {
+            if found.is_empty() {
+                return;
+            }
+            let mut best = best.lock().unwrap_or_else(|p| p.into_inner());
+            best.append(found);
+            best.sort_unstable_by(by_score);
+            best.truncate(count);
+            if best.len() == count {
+                if let Some(last) = best.last() {
+                    threshold.fetch_min(last.score.max(0.0).to_bits(), Ordering::Relaxed);
+                }
+            }
+        };
+        let rows = self.shard_rows.max(1);
+        let shards = atlas.len().div_ceil(rows);
+        (0..shards).into_par_iter().for_each_init(
+            || (Plan::new(self.resolution), Vec::new(), Vec::new()),
+            |(plan, bounds, found): &mut (Plan, Vec<(f64, u32)>, Vec<Candidate>), shard| {
+                let start = shard * rows;
+                let end = (start + rows).min(atlas.len());
+                bounds.clear();
+                for i in (start..end).filter(|&i| eligible(i)) {
+                    self.spectrum_of(atlas, i, plan);
+                    bounds.push((self.lower_bound(&plan.spectrum, &spectra), i as u32));
+                }
+                eligible_total.fetch_add(bounds.len(), Ordering::Relaxed);
+                bounds.sort_unstable_by(order);
+                for (k, &(bound, index)) in bounds.iter().enumerate() {
+                    if bound > f64::from_bits(threshold.load(Ordering::Relaxed)) {
+                        break;
+                    }
+                    let index = index as usize;
+                    self.spectrum_of(atlas, index, plan);
+                    let spectrum = std::mem::take(&mut plan.spectrum);
+                    let (score, mirrored) = self.exact(&spectrum, &spectra, plan);
+                    plan.spectrum = spectrum;
+                    found.push(Candidate {
+                        atlas_index: index,
+                        score,
+                        mirrored,
+                    });
+                    // Share what this shard found now and then, so the threshold tightens
+                    // for every shard while this one is still being scored.
+                    if (k + 1) % PUBLISH_EVERY == 0 {
+                        publish(found);
+                    }
+                }
+                publish(found);
+            },
+        );
+        if eligible_total.into_inner() == 0 {
             return Err(Error::NothingEligible {
                 max_joints: query.max_joints.unwrap_or(0),
             });
         }
-        let count = count.min(bounds.len());
-
-        // Pass 2: exact scores in order of increasing bound, in batches, until the next
-        // bound exceeds the count-th best exact score.
-        let order = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-        let mut scored: Vec<Candidate> = Vec::new();
-        let mut done = 0usize;
-        let mut batch = (count * 4).max(1024);
-        loop {
-            let end = (done + batch).min(bounds.len());
-            if end < bounds.len() {
-                bounds[done..].select_nth_unstable_by(end - done, order);
-            }
-            bounds[done..end].sort_unstable_by(order);
-            let exact: Vec<Candidate> = bounds[done..end]
-                .par_iter()
-                .map_init(
-                    || Plan::new(self.resolution),
-                    |plan, &(_, index)| {
-                        let index = index as usize;
-                        self.spectrum_of(atlas, index, plan);
-                        let spectrum = plan.spectrum.clone();
-                        let (score, mirrored) = self.exact(&spectrum, &spectra, plan);
-                        Candidate {
-                            atlas_index: index,
-                            score,
-                            mirrored,
-                        }
-                    },
-                )
-                .collect();
-            scored.extend(exact);
-            done = end;
-            scored.sort_unstable_by(|a, b| {
-                a.score
-                    .total_cmp(&b.score)
-                    .then(a.atlas_index.cmp(&b.atlas_index))
-            });
-            scored.truncate(count);
-            let threshold = scored.last().map_or(f64::INFINITY, |c| c.score);
-            if done >= bounds.len() || (scored.len() >= count && bounds[done].0 > threshold) {
-                break;
-            }
-            batch *= 2;
-        }
+        let scored = best.into_inner().unwrap_or_else(|p| p.into_inner());
         Ok(scored)
     }
 }

@@ -15,6 +15,12 @@
 //! scale (shifts and rotations only change the phases of `C_k`; reversal and mirroring map
 //! `k` to `-k`). Curves are scored exactly in increasing order of that bound until the bound
 //! exceeds the k-th best exact residual: the result is the exact top k.
+//!
+//! The search is sharded: each block of 65,536 rows is bounded, sorted by bound and scored
+//! on its own (in parallel), against one shared running k-th best residual that every block
+//! tightens as it goes, and the blocks' finds are merged. A thread holds one block's bounds
+//! (1 MB), so memory does not grow with the atlas (a single bound list would take 1.6 GB at
+//! 100M mechanisms), and the result is the same exact top k whatever order the blocks run in.
 
 #![deny(missing_docs)]
 
