@@ -262,10 +262,10 @@ impl Retriever for ExactRetriever {
             best.append(found);
             best.sort_unstable_by(by_score);
             best.truncate(count);
-            if best.len() == count {
-                if let Some(last) = best.last() {
-                    threshold.fetch_min(last.score.max(0.0).to_bits(), Ordering::Relaxed);
-                }
+            if best.len() == count
+                && let Some(last) = best.last()
+            {
+                threshold.fetch_min(last.score.max(0.0).to_bits(), Ordering::Relaxed);
             }
         };
         let rows = self.shard_rows.max(1);
