@@ -51,7 +51,8 @@ fn generate_info_sample() {
     ])))
     .unwrap();
     assert_eq!(info["count"], 300);
-    assert_eq!(info["format_version"], 1);
+    assert_eq!(info["format_version"], 2);
+    assert_eq!(info["layout"], "compact");
     assert_eq!(info["checksums_verified"], true);
     let counts = info["statistics"]["counts_by_joints"].as_object().unwrap();
     assert!(
@@ -66,6 +67,59 @@ fn generate_info_sample() {
         text.contains("300 mechanisms") && text.contains("acceptance"),
         "{text}"
     );
+
+    // The full layout, generated and converted to: the same atlas.
+    let full = temp.path().join("full");
+    let converted = temp.path().join("converted");
+    let text = ok(&linksmith(&[
+        "atlas",
+        "convert",
+        dir.to_str().unwrap(),
+        "--layout",
+        "full",
+        "--out",
+        converted.to_str().unwrap(),
+        "--json",
+    ]));
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(summary["summary"]["layout"], "full");
+    assert!(summary["summary"]["bytes"].as_u64() > summary["summary"]["source_bytes"].as_u64());
+    ok(&linksmith(&[
+        "atlas",
+        "generate",
+        "--count",
+        "300",
+        "--out",
+        full.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--joints",
+        "4..12",
+        "--layout",
+        "full",
+    ]));
+    assert!(
+        tree(&full) == tree(&converted),
+        "the converted atlas differs"
+    );
+    let text = ok(&linksmith(&["atlas", "info", full.to_str().unwrap()]));
+    assert!(text.contains("format version 1 (full layout)"), "{text}");
+    let again = linksmith(&[
+        "atlas",
+        "convert",
+        full.to_str().unwrap(),
+        "--layout",
+        "full",
+        "--out",
+        temp.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already in the full layout"));
+    let bad = linksmith(&[
+        "atlas", "generate", "--count", "10", "--layout", "half", "--out", "x",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("full or compact"));
 
     let svg = temp.path().join("grid.svg");
     let text = ok(&linksmith(&[
@@ -120,7 +174,7 @@ fn corrupted_shard_is_a_clear_error() {
     let temp = tempfile::tempdir().unwrap();
     let dir = temp.path().join("atlas");
     generate(&dir, "200");
-    let curves = dir.join("shards").join("00000").join("curves.npy");
+    let curves = dir.join("shards").join("00000").join("scan.npy");
     let mut bytes = std::fs::read(&curves).unwrap();
     bytes[1000] ^= 0xff;
     std::fs::write(&curves, &bytes).unwrap();
@@ -128,7 +182,7 @@ fn corrupted_shard_is_a_clear_error() {
     assert_eq!(output.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
-        stderr.contains("curves.npy") && stderr.contains("corrupt"),
+        stderr.contains("scan.npy") && stderr.contains("corrupt"),
         "{stderr}"
     );
 

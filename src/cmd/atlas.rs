@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Subcommand;
 use linksmith_app::atlas::{
-    JointRange, atlas_info, default_atlas_options, generate_atlas, generate_atlas_part,
-    human_bytes, import_links_atlas, merge_atlas_parts, open_atlas, sample_atlas, sample_grid_svg,
-    sample_table,
+    JointRange, atlas_info, convert_atlas, default_atlas_options, generate_atlas,
+    generate_atlas_part, human_bytes, import_links_atlas, merge_atlas_parts, open_atlas,
+    sample_atlas, sample_grid_svg, sample_table,
 };
 use linksmith_atlas::{GenerateOptions, Layout, ShardSpec, default_atlas_dir};
 use serde_json::json;
@@ -30,6 +30,9 @@ enum AtlasCommand {
     /// Merge the parts written by `atlas generate --shard I/N` into the atlas a single
     /// `atlas generate` of the same options writes, byte for byte (checksums verified).
     Merge(MergeArgs),
+    /// Rewrite an atlas in the other layout (compact or full) into a new directory: the
+    /// atlas that generating it in that layout writes, byte for byte.
+    Convert(ConvertArgs),
     /// Counts per joint number, size on disk, settings and checks of an atlas.
     Info(InfoArgs),
     /// Random mechanisms of an atlas: a picture grid (--svg) or mechanism JSON lines (--json).
@@ -92,6 +95,21 @@ struct MergeArgs {
 }
 
 #[derive(clap::Args)]
+struct ConvertArgs {
+    /// The atlas to convert (a generated one; imports keep the full layout).
+    source: PathBuf,
+    /// The layout to write.
+    #[arg(long)]
+    layout: Layout,
+    /// New atlas directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
 struct InfoArgs {
     /// Atlas directory (default: $LINKSMITH_ATLAS or the user cache directory).
     dir: Option<PathBuf>,
@@ -137,6 +155,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         AtlasCommand::Generate(a) => run_generate(a),
         AtlasCommand::Merge(a) => run_merge(a),
+        AtlasCommand::Convert(a) => run_convert(a),
         AtlasCommand::Info(a) => run_info(a),
         AtlasCommand::Sample(a) => run_sample(a),
         AtlasCommand::ImportLinks(a) => run_import(a),
@@ -211,6 +230,40 @@ fn run_merge(args: MergeArgs) -> anyhow::Result<()> {
         )
     })?;
     print_generation(&args.out, &summary, args.json)
+}
+
+fn run_convert(args: ConvertArgs) -> anyhow::Result<()> {
+    let bars = Bars::default();
+    let result = convert_atlas(
+        &args.source,
+        &args.out,
+        args.layout,
+        &|event| bars.draw(event),
+        cancel_flag(),
+    );
+    bars.finish();
+    let summary = result.with_context(|| {
+        format!(
+            "converting {} to the {} layout failed",
+            args.source.display(),
+            args.layout
+        )
+    })?;
+    if args.json {
+        return print_json(&json!({"dir": args.out, "summary": summary}));
+    }
+    outln!(
+        "atlas {}: {} mechanisms in the {} layout, {} shards, {} ({:.0} bytes each; was {}) in {:.1} s",
+        args.out.display(),
+        summary.count,
+        summary.layout,
+        summary.shards,
+        human_bytes(summary.bytes),
+        summary.bytes as f64 / summary.count.max(1) as f64,
+        human_bytes(summary.source_bytes),
+        summary.seconds
+    )?;
+    Ok(())
 }
 
 fn print_generation(

@@ -161,6 +161,28 @@ pub fn merge_atlas_parts(
     linksmith_atlas::merge_parts(dir, parts, &on_event, cancel)
 }
 
+/// Rewrites the atlas in `source` in `layout` into the new directory `out`
+/// ([`linksmith_atlas::convert_layout`]: the atlas generating it in that layout would have
+/// written): a stage named "convert" over its shards.
+pub fn convert_atlas(
+    source: &Path,
+    out: &Path,
+    layout: linksmith_atlas::Layout,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<linksmith_atlas::ConvertSummary> {
+    let atlas = open_atlas(source, false)?;
+    note_if_locked(out, progress)?;
+    progress(Progress::Stage {
+        name: "convert".into(),
+        total: atlas.shard_count(),
+    });
+    let total = RunningTotal::new(progress);
+    let summary =
+        linksmith_atlas::convert_layout(&atlas, out, layout, &|done, _| total.reach(done), cancel)?;
+    Ok(summary)
+}
+
 /// Imports LINKS/LInK `.npy` arrays from `source` into a new atlas at `out`: a stage named
 /// "import" over the source's rows.
 pub fn import_links_atlas(

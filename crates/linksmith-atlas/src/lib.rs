@@ -11,6 +11,8 @@
 //! - [`Atlas`] opens an atlas (manifest, version, sizes, headers; checksums on request) and
 //!   lends zero-copy views: [`Atlas::curve`], [`Atlas::mechanism`], [`Atlas::split`], ...
 //! - [`import_links`] converts LINKS `.npy` arrays into an atlas.
+//! - [`convert_layout`] rewrites a generated atlas in the other [`Layout`] (full, or the
+//!   compact one that recomputes curves), byte for byte what generating it so would write.
 //!
 //! The on-disk layout is in [`format`] and [`manifest`]; the crate README says why it is
 //! `.npy` shards plus a JSON manifest.
@@ -30,6 +32,7 @@
 #![deny(missing_docs)]
 
 mod atlas;
+mod convert;
 mod error;
 pub mod format;
 mod generate;
@@ -46,6 +49,7 @@ mod topology;
 use std::path::PathBuf;
 
 pub use atlas::{Atlas, OpenOptions, ScanCurve};
+pub use convert::{ConvertSummary, convert_layout};
 pub use error::{Error, Result};
 pub use format::Layout;
 pub use generate::{GenerateProgress, GenerateSummary, SHARDS_DIR, STATE_FILE, generate};

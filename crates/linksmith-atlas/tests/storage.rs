@@ -4,7 +4,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use linksmith_atlas::{Atlas, Error, GenerateOptions, Layout, OpenOptions, ScanCurve, generate};
+mod common;
+
+use linksmith_atlas::{
+    Atlas, Error, GenerateOptions, Layout, OpenOptions, ScanCurve, convert_layout, generate,
+};
 use ndarray_npy::ReadNpyExt;
 
 fn atlas_of(layout: Layout) -> tempfile::TempDir {
@@ -122,6 +126,51 @@ fn a_compact_atlas_is_the_full_one_with_curves_recomputed() {
         header.contains("'<f2'") && header.contains("(600, 50, 2)"),
         "{header}"
     );
+}
+
+#[test]
+fn converting_a_layout_gives_the_atlas_generated_in_it() {
+    let (full_dir, compact_dir) = (atlas_of(Layout::Full), atlas_of(Layout::Compact));
+    let work = tempfile::tempdir().unwrap();
+    let no = AtomicBool::new(false);
+    for (from, to, layout) in [
+        (&full_dir, &compact_dir, Layout::Compact),
+        (&compact_dir, &full_dir, Layout::Full),
+    ] {
+        let out = work.path().join(layout.name());
+        let source = Atlas::open(from.path()).unwrap();
+        let shards = std::sync::atomic::AtomicUsize::new(0);
+        let summary = convert_layout(
+            &source,
+            &out,
+            layout,
+            &|done, total| {
+                assert!(done <= total);
+                shards.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            },
+            &no,
+        )
+        .unwrap();
+        assert_eq!((summary.count, summary.layout), (600, layout));
+        assert_eq!(shards.into_inner(), summary.shards);
+        assert_eq!(
+            common::snapshot(&out),
+            common::snapshot(to.path()),
+            "{layout}"
+        );
+        // Not into a directory that holds something, nor into the layout it has.
+        let again = convert_layout(&source, &out, layout, &|_, _| {}, &no).unwrap_err();
+        assert!(matches!(again, Error::OutputExists { .. }), "{again}");
+        let same = convert_layout(
+            &source,
+            &work.path().join("x"),
+            source.layout(),
+            &|_, _| {},
+            &no,
+        )
+        .unwrap_err();
+        assert!(same.to_string().contains("already"), "{same}");
+    }
 }
 
 #[test]
