@@ -139,24 +139,50 @@ def _run_tasks(ray, jobs, label, max_retries, cpus_per_task):
     return results
 
 
+URL_SCHEMES = ("s3://", "gs://", "file://")
+
+
+def is_url(path):
+    """Whether `path` is an object-store URL, which `linksmith` reads and writes itself."""
+    return str(path).startswith(URL_SCHEMES)
+
+
+def _absolute(path):
+    return path if is_url(path) else os.path.abspath(path)
+
+
 def _start(binary, work, address, num_cpus):
-    """The binary, the shards' work directory (created) and a connected Ray."""
+    """The binary, the shards' work directory (created when local) and a connected Ray."""
     binary = find_binary(binary)
-    os.makedirs(work, exist_ok=True)
+    if not is_url(work):
+        os.makedirs(work, exist_ok=True)
     return binary, _init_ray(address, num_cpus)
 
 
 def _shard_paths(work, stem, shards, suffix=""):
     """Where shard i of `shards` writes: `WORK/STEM-0000i-of-0000N[SUFFIX]`."""
-    return [os.path.join(work, f"{stem}-{i:05d}-of-{shards:05d}{suffix}") for i in range(1, shards + 1)]
+    names = [f"{stem}-{i:05d}-of-{shards:05d}{suffix}" for i in range(1, shards + 1)]
+    if is_url(work):
+        return [f"{work.rstrip('/')}/{name}" for name in names]
+    return [os.path.join(work, name) for name in names]
+
+
+def _remove_parts(work):
+    """Removes a local work directory; parts at a URL are left (delete them with the object
+    store's own tools), and the driver says so."""
+    if is_url(work):
+        print(f"linksmith_scale: the parts at {work} are kept (remove them with your object store's tools)",
+              file=sys.stderr)
+    else:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 def run_atlas(count, seed, shards, out, address=None, binary=None, chunks=None, joints=None,
               max_retries=3, cpus_per_task=1, num_cpus=None, work=None, keep_parts=False):
     """Generates the atlas `linksmith atlas generate --count COUNT --seed SEED --out OUT`
     writes, as `shards` Ray tasks and a merge. Returns the merge's JSON summary."""
-    out = os.path.abspath(out)
-    work = os.path.abspath(work or f"{out}.parts")
+    out = _absolute(out)
+    work = _absolute(work or f"{out}.parts")
     binary, ray = _start(binary, work, address, num_cpus)
     parts = _shard_paths(work, "part", shards)
     jobs = [(shard_command(binary, "atlas", i, shards, count=count, seed=seed, part_dir=parts[i - 1],
@@ -166,7 +192,7 @@ def run_atlas(count, seed, shards, out, address=None, binary=None, chunks=None, 
     merge = subprocess.run([binary, "atlas", "merge", *parts, "--out", out, "--json"],
                            stdout=subprocess.PIPE, check=True)
     if not keep_parts:
-        shutil.rmtree(work, ignore_errors=True)
+        _remove_parts(work)
     return json.loads(merge.stdout)
 
 
@@ -176,8 +202,10 @@ def run_index(atlas, shards, out=None, address=None, binary=None, model=None, ex
     (`linksmith index --shard I/N`) and their merge (`index --merge`) into `out` (default:
     where the retriever looks, inside the atlas). `extra` goes to every `linksmith index`
     (e.g. --dtype, --source; give the merge the same)."""
+    if is_url(atlas):
+        raise ValueError(f"--atlas {atlas}: the atlas is memory-mapped, so it must be a path every worker sees")
     atlas = os.path.abspath(atlas)
-    work = os.path.abspath(work or f"{atlas}.index-shards")
+    work = _absolute(work or f"{atlas}.index-shards")
     binary, ray = _start(binary, work, address, num_cpus)
     parts = _shard_paths(work, "index", shards)
     jobs = [(shard_command(binary, "index", i, shards, atlas=atlas, part_dir=parts[i - 1], model=model,
@@ -191,7 +219,7 @@ def run_index(atlas, shards, out=None, address=None, binary=None, model=None, ex
         argv += ["--out", os.path.abspath(out)]
     merge = subprocess.run(argv, stdout=subprocess.PIPE, check=True)
     if not keep_parts:
-        shutil.rmtree(work, ignore_errors=True)
+        _remove_parts(work)
     return json.loads(merge.stdout)
 
 
@@ -200,6 +228,8 @@ def run_eval(suite, shards, out, address=None, binary=None, atlas=None, extra=()
     """Evaluates `suite` as `shards` Ray tasks (`linksmith eval --shard I/N --json`) and writes
     the merged lines (`eval --merge`: every curve in suite order, each sweep's summary) to
     `out`. Returns the summary lines."""
+    if is_url(out) or (work and is_url(work)):
+        raise ValueError("eval shards write their lines to local files: give --out and --work as paths")
     out = os.path.abspath(out)
     work = os.path.abspath(work or f"{out}.shards")
     binary, ray = _start(binary, work, address, num_cpus)

@@ -1,6 +1,6 @@
 """The Ray driver on a local Ray with 2 CPUs: a 4-shard atlas and a 4-shard eval, each with one
-worker killed mid-shard, and a 3-shard embedding index give exactly what a single `linksmith`
-process gives."""
+worker killed mid-shard, and a 3-shard embedding index (its shards at a file:// object-store
+URL) give exactly what a single `linksmith` process gives."""
 
 import json
 import os
@@ -153,9 +153,14 @@ def test_sharded_index_is_the_whole_index(tmp_path):
     whole = tmp_path / "whole"
     subprocess.run([BIN, "index", "--atlas", str(atlas), "--out", str(whole)], check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    proc = driver("index", "--atlas", str(atlas), "--shards", "3", "--out", str(tmp_path / "merged"))
+    # The shards go through an object-store URL (file://, object_store's local file system:
+    # the code path of s3:// and gs://): uploaded by the workers, downloaded by the merge.
+    bucket = tmp_path / "bucket"
+    proc = driver("index", "--atlas", str(atlas), "--shards", "3", "--out", str(tmp_path / "merged"),
+                  "--work", f"file://{bucket}/index-shards")
     out, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err.decode()[-3000:]
     assert json.loads(out.decode().strip().splitlines()[-1])["count"] == 20000
     assert snapshot(whole) == snapshot(tmp_path / "merged")
-    assert not (tmp_path / "atlas.index-shards").exists()
+    assert (bucket / "index-shards" / "index-00001-of-00003" / "index.json").exists()
+    assert b"are kept" in err

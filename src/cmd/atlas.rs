@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Subcommand;
+use linksmith_app::Location;
 use linksmith_app::atlas::{
     JointRange, atlas_info, convert_atlas, default_atlas_options, generate_atlas,
     generate_atlas_part, human_bytes, import_links_atlas, merge_atlas_parts, open_atlas,
@@ -83,12 +84,14 @@ struct GenerateArgs {
 
 #[derive(clap::Args)]
 struct MergeArgs {
-    /// Part directories (`atlas generate --shard I/N --out PART`), in any order.
+    /// Part directories or object-store URLs (`atlas generate --shard I/N --out PART`), in
+    /// any order.
     #[arg(required = true)]
-    parts: Vec<PathBuf>,
-    /// Atlas directory to create (or to resume an interrupted merge into).
+    parts: Vec<Location>,
+    /// Atlas directory to create (or to resume an interrupted merge into), or an
+    /// object-store URL to upload it to.
     #[arg(long)]
-    out: PathBuf,
+    out: Location,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -175,8 +178,9 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
     };
     let bars = Bars::default();
     if let Some(shard) = args.shard {
+        let out = Location::parse(&dir.to_string_lossy())?;
         let result = generate_atlas_part(
-            &dir,
+            &out,
             &options,
             shard,
             args.chunks,
@@ -184,10 +188,9 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
             cancel_flag(),
         );
         bars.finish();
-        let summary =
-            result.with_context(|| format!("atlas part {shard} into {} failed", dir.display()))?;
+        let summary = result.with_context(|| format!("atlas part {shard} into {out} failed"))?;
         if args.json {
-            return print_json(&json!({"dir": dir, "part": summary}));
+            return print_json(&json!({"dir": out.to_string(), "part": summary}));
         }
         return outln!(
             "atlas part {shard} {}: chunks {}..{}, {} mechanisms{}, {}",
@@ -206,11 +209,17 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
             human_bytes(summary.bytes)
         );
     }
+    if Location::parse(&dir.to_string_lossy())?.is_remote() {
+        anyhow::bail!(
+            "--out {}: a whole atlas is generated into a local directory (it is memory-mapped); write parts to object stores with --shard I/N, and `atlas merge --out URL` uploads a merged one",
+            dir.display()
+        );
+    }
     let result = generate_atlas(&dir, &options, &|event| bars.draw(event), cancel_flag());
     bars.finish();
     let summary =
         result.with_context(|| format!("atlas generation into {} failed", dir.display()))?;
-    print_generation(&dir, &summary, args.json)
+    print_generation(&dir.to_string_lossy(), &summary, args.json)
 }
 
 fn run_merge(args: MergeArgs) -> anyhow::Result<()> {
@@ -226,10 +235,10 @@ fn run_merge(args: MergeArgs) -> anyhow::Result<()> {
         format!(
             "merging {} parts into {} failed",
             args.parts.len(),
-            args.out.display()
+            args.out
         )
     })?;
-    print_generation(&args.out, &summary, args.json)
+    print_generation(&args.out.to_string(), &summary, args.json)
 }
 
 fn run_convert(args: ConvertArgs) -> anyhow::Result<()> {
@@ -267,7 +276,7 @@ fn run_convert(args: ConvertArgs) -> anyhow::Result<()> {
 }
 
 fn print_generation(
-    dir: &std::path::Path,
+    dir: &str,
     summary: &linksmith_atlas::GenerateSummary,
     json: bool,
 ) -> anyhow::Result<()> {
@@ -276,7 +285,7 @@ fn print_generation(
     }
     outln!(
         "atlas {}: {} mechanisms ({} resumed) in {:.1} s, {:.0} mechanisms/s, {} shards, {}",
-        dir.display(),
+        dir,
         summary.count,
         summary.resumed,
         summary.seconds,

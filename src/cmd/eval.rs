@@ -28,7 +28,7 @@ pub struct Args {
     /// every curve's line in suite order and each sweep's summary, as one run over the whole
     /// suite prints them (only the seconds differ).
     #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with_all = ["suite", "shard", "report"])]
-    merge: Vec<PathBuf>,
+    merge: Vec<linksmith_app::Location>,
     /// Runs per curve (the best is kept; the paper's protocol is 5). Runs after the first
     /// jitter the starting mechanisms with seeds 1, 2, ...
     #[arg(long, default_value_t = 1)]

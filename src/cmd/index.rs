@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
+use linksmith_app::Location;
 use linksmith_app::retrievers::{
     build_index_shard, build_index_with_progress, load_model, merge_index_shards,
 };
@@ -25,8 +26,9 @@ pub struct Args {
     model: Option<PathBuf>,
     /// Index directory (default: embeddings-<model fingerprint> inside the atlas directory,
     /// where the learned retriever looks for it).
+    /// With --shard, an object-store URL is written locally and uploaded.
     #[arg(long)]
-    out: Option<PathBuf>,
+    out: Option<Location>,
     /// Storage type: f16 (half the size) or f32.
     #[arg(long, default_value = "f16")]
     dtype: IndexDtype,
@@ -42,7 +44,7 @@ pub struct Args {
     /// Join index shards (`index --shard I/N --out SHARD`, any order) into --out (default:
     /// where the learned retriever looks); the bytes one whole `index` writes.
     #[arg(long, num_args = 1.., value_name = "SHARD", conflicts_with = "shard")]
-    merge: Vec<PathBuf>,
+    merge: Vec<Location>,
     /// Print a summary as JSON.
     #[arg(long)]
     json: bool,
@@ -54,9 +56,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         linksmith_app::atlas::DEFAULT_ATLAS_SIZE,
     )?;
     let model = load_model(args.model.as_deref())?;
-    let out = args
-        .out
-        .unwrap_or_else(|| default_index_dir(atlas.dir(), &model.fingerprint, args.source));
+    let out = args.out.unwrap_or_else(|| {
+        Location::Local(default_index_dir(
+            atlas.dir(),
+            &model.fingerprint,
+            args.source,
+        ))
+    });
+    let local = match (&out, args.shard) {
+        (Location::Local(path), _) => path.clone(),
+        // Staged and uploaded by the facade.
+        (Location::Remote(_), Some(_)) => PathBuf::new(),
+        (Location::Remote(url), None) => anyhow::bail!(
+            "--out {url}: only an index shard (--shard I/N) is written to an object store; a whole index is memory-mapped from a local directory"
+        ),
+    };
     let started = Instant::now();
     let bars = Bars::default();
     let options = IndexOptions {
@@ -65,14 +79,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let draw = |event| bars.draw(event);
     let built = if !args.merge.is_empty() {
-        merge_index_shards(&args.merge, &out, &draw)
+        merge_index_shards(&args.merge, &local, &draw)
     } else if let Some(shard) = args.shard {
         build_index_shard(&atlas, &model, &out, options, shard, &draw, cancel_flag())
     } else {
-        build_index_with_progress(&atlas, &model, &out, options, &draw, cancel_flag())
+        build_index_with_progress(&atlas, &model, &local, options, &draw, cancel_flag())
     };
     bars.finish();
-    built.with_context(|| format!("cannot build the index in {}", out.display()))?;
+    built.with_context(|| format!("cannot build the index in {out}"))?;
     let seconds = started.elapsed().as_secs_f64();
     let rows = match args.shard {
         Some(shard) => linksmith_learn::index::shard_rows(atlas.len(), shard),
@@ -83,11 +97,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows.len(),
         rows.start,
         rows.end,
-        out.display()
+        out
     );
     if args.json {
         print_json(&serde_json::json!({
-            "index": out,
+            "index": out.to_string(),
             "count": rows.len(),
             "first_row": rows.start,
             "shard": args.shard.map(|s| s.to_string()),

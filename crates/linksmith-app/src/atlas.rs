@@ -20,6 +20,7 @@ use serde::Serialize;
 
 use crate::Progress;
 use crate::progress::RunningTotal;
+use linksmith_store::Location;
 
 /// Mechanisms in the default atlas.
 pub const DEFAULT_ATLAS_SIZE: usize = 1_000_000;
@@ -115,34 +116,91 @@ pub fn generate_atlas(
     linksmith_atlas::generate(dir, options, &on_event, cancel)
 }
 
-/// Writes shard `shard` of the atlas `options` describe as a part directory `dir`
-/// ([`linksmith_atlas::generate_part`]): a stage named "atlas part" over its mechanisms.
+/// Writes shard `shard` of the atlas `options` describe as a part directory at `out`
+/// ([`linksmith_atlas::generate_part`]): a stage named "atlas part" over its mechanisms. A
+/// remote `out` is written locally, then uploaded with `part.json` last.
 pub fn generate_atlas_part(
-    dir: &Path,
+    out: &Location,
     options: &GenerateOptions,
     shard: ShardSpec,
     planned_chunks: Option<u64>,
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &AtomicBool,
-) -> linksmith_atlas::Result<PartSummary> {
+) -> anyhow::Result<PartSummary> {
     let planned = planned_chunks.unwrap_or_else(|| linksmith_atlas::planned_chunks(options.count));
+    let staged = linksmith_store::stage_output(out, None)?;
     progress(Progress::Stage {
         name: format!("atlas part {shard}"),
         total: shard.range(planned as usize).len() * linksmith_atlas::CHUNK_SIZE,
     });
     let on_event = generation_events(progress);
-    linksmith_atlas::generate_part(dir, options, shard, Some(planned), &on_event, cancel)
+    let mut summary = linksmith_atlas::generate_part(
+        staged.path(),
+        options,
+        shard,
+        Some(planned),
+        &on_event,
+        cancel,
+    )?;
+    publish(staged, linksmith_atlas::PART_MANIFEST, progress)?;
+    summary.dir = PathBuf::from(out.to_string());
+    Ok(summary)
 }
 
-/// Merges atlas parts into the atlas `dir` ([`linksmith_atlas::merge_parts`]: checksums
-/// verified, the bytes of a single-process generation): a stage named "merge".
+/// Uploads a staged output (nothing for a local one), saying so.
+fn publish(
+    staged: linksmith_store::Staged,
+    commit: &str,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> anyhow::Result<()> {
+    if staged.location().is_remote() {
+        progress(Progress::Note(format!(
+            "uploading to {}",
+            staged.location()
+        )));
+    }
+    let location = staged.location().to_string();
+    staged
+        .publish(commit)
+        .with_context(|| format!("cannot publish {location}"))?;
+    Ok(())
+}
+
+/// Local copies of `parts` (remote ones downloaded, each refused without `commit`).
+pub(crate) fn fetch_all(
+    parts: &[Location],
+    commit: &str,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> anyhow::Result<Vec<linksmith_store::Staged>> {
+    let remote = parts.iter().filter(|p| p.is_remote()).count();
+    if remote > 0 {
+        progress(Progress::Note(format!(
+            "downloading {remote} remote inputs"
+        )));
+    }
+    parts
+        .iter()
+        .map(|part| {
+            linksmith_store::fetch(part, commit, None)
+                .with_context(|| format!("cannot fetch {part}"))
+        })
+        .collect()
+}
+
+/// Merges atlas parts into the atlas at `out` ([`linksmith_atlas::merge_parts`]: checksums
+/// verified, the bytes of a single-process generation): a stage named "merge". Remote parts
+/// are downloaded first; a remote `out` is merged locally and uploaded, `manifest.json` last.
 pub fn merge_atlas_parts(
-    dir: &Path,
-    parts: &[PathBuf],
+    out: &Location,
+    parts: &[Location],
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &AtomicBool,
-) -> linksmith_atlas::Result<GenerateSummary> {
-    note_if_locked(dir, progress)?;
+) -> anyhow::Result<GenerateSummary> {
+    let staged = linksmith_store::stage_output(out, None)?;
+    let dir = staged.path().to_path_buf();
+    note_if_locked(&dir, progress)?;
+    let fetched = fetch_all(parts, linksmith_atlas::PART_MANIFEST, progress)?;
+    let local: Vec<PathBuf> = fetched.iter().map(|f| f.path().to_path_buf()).collect();
     progress(Progress::Note(format!(
         "verifying the checksums of {} parts",
         parts.len()
@@ -158,7 +216,10 @@ pub fn merge_atlas_parts(
         }
         total.reach(event.done);
     };
-    linksmith_atlas::merge_parts(dir, parts, &on_event, cancel)
+    let summary = linksmith_atlas::merge_parts(&dir, &local, &on_event, cancel)?;
+    drop(fetched);
+    publish(staged, linksmith_atlas::manifest::MANIFEST_FILE, progress)?;
+    Ok(summary)
 }
 
 /// Rewrites the atlas in `source` in `layout` into the new directory `out`

@@ -563,18 +563,21 @@ pub struct MergedSweep {
     pub curves: Vec<serde_json::Value>,
 }
 
-/// Reads the `eval --json` output files of an evaluation's shards and joins their lines
+/// Reads the `eval --json` output files (local or remote objects) of an evaluation's shards
+/// and joins their lines
 /// ([`merge_eval_lines`]); errors name the file and line.
-pub fn merge_eval_files(paths: &[PathBuf]) -> anyhow::Result<Vec<MergedSweep>> {
+pub fn merge_eval_files(paths: &[linksmith_store::Location]) -> anyhow::Result<Vec<MergedSweep>> {
     let mut lines = Vec::new();
     for path in paths {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read eval lines {}", path.display()))?;
+        let bytes = linksmith_store::read(path)
+            .with_context(|| format!("cannot read eval lines {path}"))?;
+        let text = String::from_utf8(bytes)
+            .with_context(|| format!("{path}: eval lines are not UTF-8 text"))?;
         for (k, line) in text.lines().enumerate() {
             if line.trim().is_empty() {
                 continue;
             }
-            let source = format!("{}:{}", path.display(), k + 1);
+            let source = format!("{path}:{}", k + 1);
             let value: serde_json::Value =
                 serde_json::from_str(line).with_context(|| format!("{source}: not a JSON line"))?;
             lines.push((source, value));

@@ -44,5 +44,6 @@ pub use design::{
 };
 pub use fs::write_atomic;
 pub use json::to_json_text;
+pub use linksmith_store::Location;
 pub use progress::{CandidatePreview, Progress};
 pub use target::{TargetFile, TargetSpec, read_target};

@@ -235,30 +235,52 @@ fn build_unlocked(
     Ok(())
 }
 
-/// Embeds shard `shard` of the atlas's rows into the index shard `dir` (under its lock), for
-/// [`merge_index_shards`] to join: the work of `index --shard I/N` on one machine.
+/// Embeds shard `shard` of the atlas's rows into the index shard at `out` (under its lock),
+/// for [`merge_index_shards`] to join: the work of `index --shard I/N` on one machine. A
+/// remote `out` is written locally, then uploaded with `index.json` last.
 pub fn build_index_shard(
     atlas: &Atlas,
     model: &LoadedModel,
-    dir: &Path,
+    out: &linksmith_store::Location,
     options: IndexOptions,
     shard: linksmith_atlas::ShardSpec,
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &AtomicBool,
 ) -> anyhow::Result<()> {
-    let _lock = lock_index_dir(dir, progress)?;
-    build_unlocked(atlas, model, dir, options, Some(shard), progress, cancel)
+    let staged = linksmith_store::stage_output(out, None)?;
+    {
+        let _lock = lock_index_dir(staged.path(), progress)?;
+        build_unlocked(
+            atlas,
+            model,
+            staged.path(),
+            options,
+            Some(shard),
+            progress,
+            cancel,
+        )?;
+    }
+    if out.is_remote() {
+        progress(Progress::Note(format!("uploading to {out}")));
+    }
+    staged
+        .publish(linksmith_learn::index::HEADER_FILE)
+        .with_context(|| format!("cannot publish {out}"))?;
+    Ok(())
 }
 
-/// Joins index shards into the index `dir` (under its lock): the bytes one
-/// `build_index_with_progress` writes ([`linksmith_learn::index::merge_indexes`]).
+/// Joins index shards (local or remote: downloaded first) into the index `dir` (under its
+/// lock): the bytes one `build_index_with_progress` writes
+/// ([`linksmith_learn::index::merge_indexes`]).
 pub fn merge_index_shards(
-    parts: &[PathBuf],
+    parts: &[linksmith_store::Location],
     dir: &Path,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> anyhow::Result<()> {
     let _lock = lock_index_dir(dir, progress)?;
-    linksmith_learn::index::merge_indexes(parts, dir).with_context(|| {
+    let fetched = crate::atlas::fetch_all(parts, linksmith_learn::index::HEADER_FILE, progress)?;
+    let local: Vec<PathBuf> = fetched.iter().map(|f| f.path().to_path_buf()).collect();
+    linksmith_learn::index::merge_indexes(&local, dir).with_context(|| {
         format!(
             "cannot merge {} index shards into {}",
             parts.len(),
