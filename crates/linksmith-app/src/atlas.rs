@@ -481,6 +481,94 @@ pub fn sample_grid_svg(samples: &[SampledMechanism]) -> String {
     linksmith_viz::mechanism_grid_svg(&cells)
 }
 
+/// The default atlas converted from the full-layout one an earlier version built beside it
+/// (`atlas-default-v1-...`: the same mechanisms, so converting takes seconds where generating
+/// takes a minute or more), its embedding indexes linked across (they are byte-identical);
+/// `None` when there is none of the same options.
+fn convert_earlier_default(
+    dir: &Path,
+    size: usize,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<Option<Atlas>> {
+    let Some(name) = dir.file_name().and_then(|n| n.to_str()) else {
+        return Ok(None);
+    };
+    let full = linksmith_atlas::Layout::Full;
+    let current = format!("atlas-default-v{}-", linksmith_atlas::FORMAT_VERSION);
+    let Some(rest) = name.strip_prefix(&current) else {
+        return Ok(None);
+    };
+    let earlier = dir.with_file_name(format!("atlas-default-v{}-{rest}", full.format_version()));
+    let Ok(source) = Atlas::open(&earlier) else {
+        return Ok(None);
+    };
+    let wanted = default_atlas_options(size);
+    let same = source.manifest().generate_options().is_some_and(|o| {
+        *o == GenerateOptions {
+            layout: full,
+            ..wanted.clone()
+        }
+    });
+    if !same || source.layout() != full {
+        return Ok(None);
+    }
+    progress(Progress::Note(format!(
+        "converting the earlier default atlas {} to the compact layout in {} (once)",
+        earlier.display(),
+        dir.display()
+    )));
+    match linksmith_atlas::convert_layout(&source, dir, wanted.layout, &|_, _| {}, cancel) {
+        Ok(_) => {}
+        Err(linksmith_atlas::Error::OutputExists { .. }) if dir.join("manifest.json").exists() => {}
+        Err(error) => {
+            return Err(error).with_context(|| {
+                format!(
+                    "cannot convert {} into {}",
+                    earlier.display(),
+                    dir.display()
+                )
+            });
+        }
+    }
+    link_indexes(&earlier, dir)?;
+    open_verified(dir)
+        .map(Some)
+        .with_context(|| format!("cannot open the default atlas {}", dir.display()))
+}
+
+/// Links (or copies) every complete embedding index directory of `from` into `to`.
+fn link_indexes(from: &Path, to: &Path) -> anyhow::Result<()> {
+    let entries =
+        std::fs::read_dir(from).with_context(|| format!("cannot list {}", from.display()))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let source = entry.path();
+        let complete = source.join(linksmith_learn::index::HEADER_FILE).exists();
+        if !name.to_string_lossy().starts_with("embeddings-")
+            || !complete
+            || to.join(&name).exists()
+        {
+            continue;
+        }
+        // Into a temporary directory renamed into place: a reader sees all of it or none.
+        let temp = to.join(format!(".tmp-{}", name.to_string_lossy()));
+        let _ = std::fs::remove_dir_all(&temp);
+        std::fs::create_dir_all(&temp)
+            .with_context(|| format!("cannot create {}", temp.display()))?;
+        for file in std::fs::read_dir(&source)?.flatten() {
+            let target = temp.join(file.file_name());
+            if std::fs::hard_link(file.path(), &target).is_err() {
+                std::fs::copy(file.path(), &target)
+                    .with_context(|| format!("cannot copy {}", file.path().display()))?;
+            }
+        }
+        std::fs::rename(&temp, to.join(&name))
+            .with_context(|| format!("cannot move {} into place", temp.display()))?;
+    }
+    Ok(())
+}
+
 /// Opens `dir`, or the default atlas ([`linksmith_atlas::default_atlas_dir`]), building it
 /// with `size` mechanisms if it is not there yet (progress as a stage named "atlas").
 ///
@@ -496,10 +584,28 @@ pub fn open_or_build_default_atlas(
     if let Some(dir) = dir {
         return open_verified(dir).with_context(|| format!("cannot open atlas {}", dir.display()));
     }
-    let dir = linksmith_atlas::default_atlas_dir();
+    open_or_build_default_at(
+        &linksmith_atlas::default_atlas_dir(),
+        size,
+        progress,
+        cancel,
+    )
+}
+
+/// [`open_or_build_default_atlas`] with the default atlas at `dir`.
+fn open_or_build_default_at(
+    dir: &Path,
+    size: usize,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<Atlas> {
+    let dir = dir.to_path_buf();
     if dir.join("manifest.json").exists() {
         return open_verified(&dir)
             .with_context(|| format!("cannot open the default atlas {}", dir.display()));
+    }
+    if let Some(converted) = convert_earlier_default(&dir, size, progress, cancel)? {
+        return Ok(converted);
     }
     progress(Progress::Note(format!(
         "building the default atlas ({size} mechanisms) in {} (once)",
@@ -547,6 +653,66 @@ mod tests {
         let default = JointRange(default_atlas_options(0).joints);
         assert_eq!(default.to_string(), "5..20");
         assert_eq!(default.to_string().parse::<JointRange>(), Ok(default));
+    }
+
+    #[test]
+    fn an_earlier_full_default_atlas_is_converted_not_regenerated() {
+        let temp = tempfile::tempdir().unwrap();
+        let no = AtomicBool::new(false);
+        let name = |version: u32| {
+            format!(
+                "atlas-default-v{version}-r{}",
+                linksmith_atlas::GENERATOR_REVISION
+            )
+        };
+        let earlier = temp.path().join(name(1));
+        let full = GenerateOptions {
+            layout: linksmith_atlas::Layout::Full,
+            ..default_atlas_options(2000)
+        };
+        linksmith_atlas::generate(&earlier, &full, &|_| {}, &no).unwrap();
+        let index = earlier.join("embeddings-0123-curves");
+        std::fs::create_dir_all(&index).unwrap();
+        std::fs::write(index.join("index.json"), b"{}").unwrap();
+        std::fs::write(index.join("embeddings.bin"), b"rows").unwrap();
+        let events = Mutex::new(Vec::new());
+        let record = |event: Progress| events.lock().unwrap().push(event);
+        let dir = temp.path().join(name(linksmith_atlas::FORMAT_VERSION));
+        let atlas = open_or_build_default_at(&dir, 2000, &record, &no).unwrap();
+        assert_eq!(atlas.layout(), linksmith_atlas::Layout::Compact);
+        assert_eq!(atlas.len(), 2000);
+        let notes: Vec<String> = events
+            .into_inner()
+            .unwrap()
+            .into_iter()
+            .filter_map(|e| match e {
+                Progress::Note(n) => Some(n),
+                _ => None,
+            })
+            .collect();
+        assert!(notes.iter().any(|n| n.contains("converting")), "{notes:?}");
+        assert!(!notes.iter().any(|n| n.contains("building")), "{notes:?}");
+        assert_eq!(
+            std::fs::read(dir.join("embeddings-0123-curves").join("embeddings.bin")).unwrap(),
+            b"rows"
+        );
+        // The same as building it compact from scratch.
+        let fresh = temp.path().join("fresh");
+        linksmith_atlas::generate(&fresh, &default_atlas_options(2000), &|_| {}, &no).unwrap();
+        assert_eq!(
+            std::fs::read(fresh.join("manifest.json")).unwrap(),
+            std::fs::read(dir.join("manifest.json")).unwrap()
+        );
+        // Another size is not the earlier atlas: it is generated.
+        let other = temp
+            .path()
+            .join("x")
+            .join(name(linksmith_atlas::FORMAT_VERSION));
+        assert!(
+            convert_earlier_default(&other, 2000, &|_| {}, &no)
+                .unwrap()
+                .is_none()
+        );
     }
 
     #[test]

@@ -301,7 +301,7 @@ impl Atlas {
     /// The mechanism's curve: 200 points of the target joint's path over a full crank
     /// turn, equidistant along the arc length (closed), centred at their centroid and scaled
     /// to unit RMS radius, not rotated. Zero-copy from the memory map of a full atlas;
-    /// recomputed by simulation in a compact one (about 30 us, bit for bit the curve the
+    /// recomputed by simulation in a compact one (about 150 us, bit for bit the curve the
     /// generator made).
     ///
     /// Panics if a compact atlas's row no longer simulates, which only happens when the
