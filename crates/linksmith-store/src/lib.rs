@@ -143,6 +143,14 @@ pub struct Staged {
 }
 
 impl Staged {
+    fn local(path: &Path) -> Staged {
+        Staged {
+            location: Location::Local(path.to_path_buf()),
+            path: path.to_path_buf(),
+            _temp: None,
+        }
+    }
+
     /// The local directory to read or write.
     pub fn path(&self) -> &Path {
         &self.path
@@ -169,11 +177,7 @@ impl Staged {
 /// output directory themselves).
 pub fn stage_output(location: &Location, work: Option<&Path>) -> Result<Staged> {
     match location {
-        Location::Local(path) => Ok(Staged {
-            location: location.clone(),
-            path: path.clone(),
-            _temp: None,
-        }),
+        Location::Local(path) => Ok(Staged::local(path)),
         Location::Remote(url) => {
             require_remote_support(url)?;
             let temp = temp_dir(work)?;
@@ -190,11 +194,7 @@ pub fn stage_output(location: &Location, work: Option<&Path>) -> Result<Staged> 
 /// a temporary directory under `work`, refused without its `commit` file.
 pub fn fetch(location: &Location, commit: &str, work: Option<&Path>) -> Result<Staged> {
     match location {
-        Location::Local(path) => Ok(Staged {
-            location: location.clone(),
-            path: path.clone(),
-            _temp: None,
-        }),
+        Location::Local(path) => Ok(Staged::local(path)),
         Location::Remote(url) => {
             require_remote_support(url)?;
             let temp = temp_dir(work)?;
