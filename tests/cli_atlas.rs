@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::linksmith;
+use common::{linksmith, tree};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -300,24 +300,6 @@ fn write_npy(path: &Path, descr: &str, shape: &[usize], data: Vec<u8>) {
     bytes.extend_from_slice(header.as_bytes());
     bytes.extend_from_slice(&data);
     std::fs::write(path, bytes).unwrap();
-}
-
-/// Every file under `dir`, relative path to bytes.
-fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
-    let mut out = std::collections::BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(at) = stack.pop() {
-        for entry in std::fs::read_dir(&at).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else {
-                let bytes = std::fs::read(&path).unwrap();
-                out.insert(path.strip_prefix(dir).unwrap().to_path_buf(), bytes);
-            }
-        }
-    }
-    out
 }
 
 fn spawn_generate(dir: &Path) -> std::process::Child {

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::linksmith;
+use common::{linksmith, tree};
 
 fn stderr(output: &std::process::Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
@@ -56,26 +56,9 @@ fn a_whole_atlas_is_not_generated_into_a_url() {
 #[cfg(feature = "object-store")]
 #[test]
 fn parts_and_index_shards_through_file_urls_merge_to_the_single_process_results() {
-    use std::path::Path;
     let ok = |output: std::process::Output, what: &str| {
         assert!(output.status.success(), "{what}: {}", stderr(&output));
         output
-    };
-    let tree = |dir: &Path| {
-        let mut files = std::collections::BTreeMap::new();
-        let mut pending = vec![dir.to_path_buf()];
-        while let Some(d) = pending.pop() {
-            for entry in std::fs::read_dir(&d).unwrap() {
-                let path = entry.unwrap().path();
-                if path.is_dir() {
-                    pending.push(path);
-                } else {
-                    let name = path.strip_prefix(dir).unwrap().to_path_buf();
-                    files.insert(name, std::fs::read(&path).unwrap());
-                }
-            }
-        }
-        files
     };
     let work = tempfile::tempdir().unwrap();
     let root = work.path();

@@ -14,7 +14,7 @@ use serde::Serialize;
 use crate::atlas::Atlas;
 use crate::error::{Error, Result};
 use crate::format::{Layout, MAX_JOINTS};
-use crate::generate::{SHARDS_DIR, ShardWriter, remove_temporaries, write_manifest};
+use crate::generate::{SHARDS_DIR, ShardWriter, remove_temporaries, require_empty, write_manifest};
 use crate::generator::{Record, RecordCurve};
 use crate::lock::DirLock;
 use crate::manifest::{MANIFEST_FILE, Manifest, ShardEntry, Source};
@@ -68,15 +68,7 @@ pub fn convert_layout(
         )));
     }
     let _lock = DirLock::acquire(dir, &|_| {})?;
-    if dir.exists() {
-        let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-        if entries.next().is_some() {
-            return Err(Error::OutputExists {
-                dir: dir.to_path_buf(),
-                message: "is not empty; convert into a new directory".into(),
-            });
-        }
-    }
+    require_empty(dir, "is not empty; convert into a new directory")?;
     let shards_dir = dir.join(SHARDS_DIR);
     std::fs::create_dir_all(&shards_dir).map_err(|e| Error::io(&shards_dir, e))?;
     remove_temporaries(&shards_dir)?;

@@ -190,15 +190,7 @@ pub(crate) fn run_generation(
         }
         state
     } else {
-        if dir.exists() {
-            let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-            if entries.next().is_some() {
-                return Err(Error::OutputExists {
-                    dir: dir.to_path_buf(),
-                    message: "is not empty and holds no atlas generation to resume".into(),
-                });
-            }
-        }
+        require_empty(dir, "is not empty and holds no atlas generation to resume")?;
         State {
             format: FORMAT_NAME.into(),
             format_version: options.layout.format_version(),
@@ -416,6 +408,20 @@ pub(crate) fn describe_difference(old: &GenerateOptions, new: &GenerateOptions) 
         }
     }
     differences.join("; ")
+}
+
+/// [`Error::OutputExists`] with `message` unless `dir` is missing or empty.
+pub(crate) fn require_empty(dir: &Path, message: &str) -> Result<()> {
+    if dir.exists() {
+        let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+        if entries.next().is_some() {
+            return Err(Error::OutputExists {
+                dir: dir.to_path_buf(),
+                message: message.into(),
+            });
+        }
+    }
+    Ok(())
 }
 
 pub(crate) fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<()> {

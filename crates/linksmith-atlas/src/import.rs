@@ -57,15 +57,7 @@ pub fn import_links(
     progress: &dyn Fn(usize, usize),
     cancel: &AtomicBool,
 ) -> Result<ImportSummary> {
-    if out.exists() {
-        let mut entries = std::fs::read_dir(out).map_err(|e| Error::io(out, e))?;
-        if entries.next().is_some() {
-            return Err(Error::OutputExists {
-                dir: out.to_path_buf(),
-                message: "is not empty; import into a new directory".into(),
-            });
-        }
-    }
+    crate::generate::require_empty(out, "is not empty; import into a new directory")?;
     let arrays = LinksArrays::read_npy_dir(source).map_err(|e| Error::Import {
         path: source.to_path_buf(),
         message: e.to_string(),
