@@ -454,7 +454,7 @@ impl EmbeddingIndex {
     }
 
     /// Rows `range` as `f32`, row-major, into `out`.
-    fn block(&self, range: std::ops::Range<usize>, out: &mut Vec<f32>) {
+    pub(crate) fn block(&self, range: std::ops::Range<usize>, out: &mut Vec<f32>) {
         let dim = self.header.dim;
         let bytes = self.bytes();
         let width = self.header.dtype.bytes();
@@ -559,7 +559,7 @@ fn encode_rows(rows: &[f32], dtype: IndexDtype) -> Vec<u8> {
 }
 
 #[inline]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
+pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
     // Eight independent accumulators let the compiler vectorise the reduction.
     let mut acc = [0.0f32; 8];
     let chunks = a.len() / 8;

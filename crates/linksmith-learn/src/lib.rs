@@ -4,14 +4,18 @@
 //! This crate owns the model ([`model`]: GHop and the GCN/GIN baselines over dense padded
 //! mechanism graphs, 1-D convolutional encoders for full and partial curves), its inputs
 //! ([`features`], [`batch`]), training ([`train`]), model directories ([`checkpoint`]), the
-//! precomputed embedding index ([`index`]) and [`LearnedRetriever`], an implementation of
-//! `linksmith_retrieve::Retriever`. It reads the atlas through its public API only.
+//! precomputed embedding index ([`index`]), its approximate-nearest-neighbour graph ([`ann`]:
+//! an HNSW index through USearch with the `ann` feature) and [`LearnedRetriever`], an
+//! implementation of `linksmith_retrieve::Retriever`. It reads the atlas through its public
+//! API only.
 //!
 //! Everything runs on burn's pure-Rust `flex` CPU backend; the `cuda` feature adds burn's
-//! CUDA backend for training the paper-sized model on a GPU.
+//! CUDA backend for training the paper-sized model on a GPU. The `ann` feature builds
+//! USearch's C++ library for `ann::AnnIndex` (off by default).
 
 #![deny(missing_docs)]
 
+pub mod ann;
 pub mod batch;
 pub mod checkpoint;
 pub mod features;
@@ -46,6 +50,36 @@ pub enum Error {
     /// An embedding index is unusable or does not match its atlas/model.
     #[error("{0}")]
     Index(String),
+    /// There is no ANN index (header or graph file) at `path`.
+    #[error(
+        "no ANN index at {path}: build it with `linksmith index --ann` (a binary built with the `ann` feature)"
+    )]
+    AnnMissing {
+        /// The missing file.
+        path: PathBuf,
+    },
+    /// An ANN index was built from another embedding index than the one it is opened with.
+    #[error(
+        "{path}: an ANN index built for {what} {ann}, but the embedding index has {index}; rebuild it with `linksmith index --ann`"
+    )]
+    AnnMismatch {
+        /// The ANN header.
+        path: PathBuf,
+        /// What differs ("rows", "model fingerprint", "embedding dtype", ...).
+        what: &'static str,
+        /// The ANN file's value.
+        ann: String,
+        /// The embedding index's value.
+        index: String,
+    },
+    /// An ANN file is unreadable, or USearch failed on it.
+    #[error("{path}: {message}")]
+    Ann {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
 }
 
 impl Error {

@@ -1,4 +1,5 @@
-//! [`LearnedRetriever`]: cosine top-k of a query curve's embedding over the atlas index.
+//! [`LearnedRetriever`]: cosine top-k of a query curve's embedding over the atlas index,
+//! by the exact scan or (with the `ann` feature, when given one) the ANN graph.
 
 use std::path::Path;
 
@@ -9,11 +10,14 @@ use crate::checkpoint::Encoder;
 use crate::index::{EmbeddingIndex, IndexSource, default_index_dir};
 use crate::{Error, Result};
 
-/// The learned retriever: a trained model's curve encoders plus the atlas embedding index.
+/// The learned retriever: a trained model's curve encoders plus the atlas embedding index,
+/// searched exactly or, after [`LearnedRetriever::with_ann`], through its ANN graph.
 #[derive(Debug)]
 pub struct LearnedRetriever {
     encoder: Encoder,
     index: EmbeddingIndex,
+    #[cfg(feature = "ann")]
+    ann: Option<crate::ann::AnnIndex>,
 }
 
 impl LearnedRetriever {
@@ -26,7 +30,69 @@ impl LearnedRetriever {
                 encoder.dim()
             )));
         }
-        Ok(LearnedRetriever { encoder, index })
+        Ok(LearnedRetriever {
+            encoder,
+            index,
+            #[cfg(feature = "ann")]
+            ann: None,
+        })
+    }
+
+    /// Searches through `ann` (built from this retriever's index: checked) instead of the
+    /// exact scan.
+    #[cfg(feature = "ann")]
+    pub fn with_ann(mut self, ann: crate::ann::AnnIndex) -> Result<Self> {
+        ann.header().check_against(&self.index, ann.path())?;
+        self.ann = Some(ann);
+        Ok(self)
+    }
+
+    /// [`LearnedRetriever::with_ann`] with the ANN files in `dir` (see
+    /// [`crate::ann::default_ann_dir`]), searching with `expansion_search` candidates when
+    /// given (else the build's setting).
+    #[cfg(feature = "ann")]
+    pub fn open_ann(self, dir: &Path, expansion_search: Option<usize>) -> Result<Self> {
+        let mut ann = crate::ann::AnnIndex::open(dir, &self.index)?;
+        if let Some(expansion) = expansion_search {
+            ann.set_expansion_search(expansion);
+        }
+        self.with_ann(ann)
+    }
+
+    /// The ANN graph searches go through, if any.
+    #[cfg(feature = "ann")]
+    pub fn ann(&self) -> Option<&crate::ann::AnnIndex> {
+        self.ann.as_ref()
+    }
+
+    fn uses_ann(&self) -> bool {
+        #[cfg(feature = "ann")]
+        {
+            self.ann.is_some()
+        }
+        #[cfg(not(feature = "ann"))]
+        {
+            false
+        }
+    }
+
+    /// The top `k` rows for `queries` among rows `keep` accepts: through the ANN graph when
+    /// there is one, else the exact scan.
+    fn search(
+        &self,
+        queries: &[f32],
+        k: usize,
+        keep: &(dyn Fn(usize) -> bool + Sync),
+    ) -> std::result::Result<Vec<crate::index::Hit>, RetrieveError> {
+        #[cfg(feature = "ann")]
+        {
+            if let Some(ann) = &self.ann {
+                return ann
+                    .search(&self.index, queries, k, keep)
+                    .map_err(|e| RetrieveError::Index(e.to_string()));
+            }
+        }
+        Ok(self.index.search(queries, k, keep))
     }
 
     /// Combines `encoder` (whose weights have `fingerprint`) with its index for `atlas`
@@ -80,7 +146,11 @@ impl LearnedRetriever {
 
 impl Retriever for LearnedRetriever {
     fn name(&self) -> &str {
-        "learned"
+        if self.uses_ann() {
+            "learned-ann"
+        } else {
+            "learned"
+        }
     }
 
     fn retrieve(
@@ -104,7 +174,7 @@ impl Retriever for LearnedRetriever {
         }
         let (queries, mirrored) = self.encoder.embed_query(curve, closed, query.allow_mirror);
         let keep = |row: usize| query.eligible(atlas, row);
-        let hits = self.index.search(&queries, count, &keep);
+        let hits = self.search(&queries, count, &keep)?;
         if hits.is_empty() && count > 0 {
             return Err(RetrieveError::NothingEligible {
                 max_joints: query.max_joints.unwrap_or(0),

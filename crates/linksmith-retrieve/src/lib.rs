@@ -82,6 +82,9 @@ pub enum Error {
         /// The joint limit asked for.
         max_joints: usize,
     },
+    /// The retriever's index failed (an ANN search error).
+    #[error("retrieval index: {0}")]
+    Index(String),
 }
 
 /// Result with this crate's [`Error`].
