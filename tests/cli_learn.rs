@@ -228,3 +228,136 @@ fn index_shards_merge_to_the_whole_index() {
     assert_eq!(output.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&output.stderr).contains("holds no rows"));
 }
+
+/// Without the `ann` feature every ANN request fails before any work (the atlas here does not
+/// even exist), saying that the binary lacks the feature.
+#[test]
+#[cfg(not(feature = "ann"))]
+fn ann_requests_say_the_binary_was_built_without_ann() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no-atlas");
+    let heart = example("heart.csv");
+    let runs: [Vec<&str>; 4] = [
+        vec![
+            "synth",
+            "--target",
+            &heart,
+            "--atlas",
+            path(&missing),
+            "--retriever",
+            "learned",
+            "--ann",
+        ],
+        vec![
+            "eval",
+            "--suite",
+            "atlas-test",
+            "--atlas",
+            path(&missing),
+            "--ann",
+        ],
+        vec!["index", "--ann", "--index", path(dir.path())],
+        vec!["bench", "ann", "--atlas", path(&missing)],
+    ];
+    for args in runs {
+        let output = linksmith(&args);
+        assert_eq!(output.status.code(), Some(1), "{args:?}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            stderr.contains("built without the `ann` feature"),
+            "{args:?}: {stderr}"
+        );
+    }
+}
+
+/// With the `ann` feature: `index --ann` builds the graph of an index, `synth --ann` searches
+/// through it (and says so), and `--ann` with the exact retriever is refused before work.
+#[test]
+#[cfg(feature = "ann")]
+fn index_ann_and_synthesise_through_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let atlas = dir.path().join("atlas");
+    ok(
+        linksmith(&[
+            "atlas",
+            "generate",
+            "--count",
+            "3000",
+            "--joints",
+            "5..9",
+            "--out",
+            path(&atlas),
+        ]),
+        "atlas generation",
+    );
+    ok(
+        linksmith(&["index", "--atlas", path(&atlas), "--json"]),
+        "index",
+    );
+    let ann_dir = dir.path().join("ann");
+    let output = ok(
+        linksmith(&[
+            "index",
+            "--ann",
+            "--atlas",
+            path(&atlas),
+            "--ann-dir",
+            path(&ann_dir),
+            "--connectivity",
+            "12",
+            "--json",
+        ]),
+        "index --ann",
+    );
+    let built: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(built["header"]["count"], 3000);
+    assert_eq!(built["header"]["connectivity"], 12);
+    assert!(ann_dir.join("ann.usearch").exists());
+
+    let heart = example("heart.csv");
+    let out = dir.path().join("out");
+    let synth = |extra: &[&str]| {
+        let mut args = vec![
+            "synth",
+            "--target",
+            heart.as_str(),
+            "--atlas",
+            path(&atlas),
+            "--out",
+            path(&out),
+            "--json",
+            "--rerank",
+            "40",
+            "--keep",
+            "4",
+            "--stage2-iterations",
+            "20",
+            "--solutions",
+            "1",
+        ];
+        args.extend_from_slice(extra);
+        linksmith(&args)
+    };
+    let output = ok(
+        synth(&[
+            "--retriever",
+            "learned",
+            "--ann",
+            "--ann-dir",
+            path(&ann_dir),
+        ]),
+        "synth --ann",
+    );
+    let result: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(result["retriever"], "learned-ann");
+    assert!(result["solutions"][0]["cd"].as_f64().unwrap().is_finite());
+
+    let output = synth(&["--retriever", "exact", "--ann"]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("learned retriever"));
+    // No ANN files where they are looked for: the error says how to build them.
+    let output = synth(&["--retriever", "learned", "--ann"]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("linksmith index --ann"), "{stderr}");
+}

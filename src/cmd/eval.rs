@@ -66,6 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_joints: args.knobs.max_joints.iter().map(|&n| Some(n)).collect(),
     };
     options.validate()?;
+    let retrievers = args.knobs.retrievers(args.atlas.is_none())?;
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
     let spec = args.suite.as_deref().unwrap_or_default();
     let mut suite = load_suite(spec, &atlas, args.atlas_curves, args.limit)?;
@@ -74,7 +75,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let limits = options.limits();
     let sweeping = limits.len() > 1;
-    let retrievers = args.knobs.retrievers(args.atlas.is_none());
     let bars = Bars::default();
     let mut header_for: Option<Option<usize>> = None;
     let mut print = |event: EvalEvent<'_>| -> anyhow::Result<()> {

@@ -1,13 +1,16 @@
-//! `linksmith index`: precompute the learned model's embeddings of every atlas mechanism.
+//! `linksmith index`: precompute the learned model's embeddings of every atlas mechanism, or
+//! (`--ann`) the ANN graph of an embedding index.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
 use linksmith_app::retrievers::{
-    build_index_shard, build_index_with_progress, load_model, merge_index_shards,
+    build_ann_with_progress, build_index_shard, build_index_with_progress, load_model,
+    merge_index_shards, require_ann,
 };
 use linksmith_atlas::ShardSpec;
+use linksmith_learn::ann::{AnnOptions, AnnQuantization};
 use linksmith_learn::index::{IndexOptions, default_index_dir};
 use linksmith_learn::{IndexDtype, IndexSource};
 
@@ -43,12 +46,41 @@ pub struct Args {
     /// where the learned retriever looks); the bytes one whole `index` writes.
     #[arg(long, num_args = 1.., value_name = "SHARD", conflicts_with = "shard")]
     merge: Vec<PathBuf>,
+    /// Build the ANN graph (HNSW, USearch) of an existing embedding index instead, for
+    /// `synth --ann`; needs a linksmith built with the `ann` feature.
+    #[arg(long, conflicts_with_all = ["shard", "merge", "out"])]
+    ann: bool,
+    /// With --ann: the embedding index (default: the one the learned retriever uses for
+    /// --atlas, --model and --source).
+    #[arg(long, requires = "ann")]
+    index: Option<PathBuf>,
+    /// With --ann: directory of the ANN files `ann.usearch` and `ann.json` (default: the
+    /// embedding index's directory, where `synth --ann` looks).
+    #[arg(long, requires = "ann")]
+    ann_dir: Option<PathBuf>,
+    /// With --ann: graph neighbours per node (twice as many on the base level).
+    #[arg(long, default_value_t = AnnOptions::default().connectivity)]
+    connectivity: usize,
+    /// With --ann: candidate list size while adding rows.
+    #[arg(long, default_value_t = AnnOptions::default().expansion_add)]
+    expansion_add: usize,
+    /// With --ann: default candidate list size of searches (`synth --ann-expansion-search`
+    /// overrides it).
+    #[arg(long, default_value_t = AnnOptions::default().expansion_search)]
+    expansion_search: usize,
+    /// With --ann: storage of the graph's copy of the vectors (f32, f16 or i8; scores are
+    /// always recomputed from the embedding index).
+    #[arg(long, default_value = "f16")]
+    ann_quantization: AnnQuantization,
     /// Print a summary as JSON.
     #[arg(long)]
     json: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.ann {
+        return run_ann(&args);
+    }
     let atlas = open_atlas(
         args.atlas.as_deref(),
         linksmith_app::atlas::DEFAULT_ATLAS_SIZE,
@@ -96,6 +128,65 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "source": args.source,
             "seconds": seconds,
             "seconds_per_million": seconds * 1e6 / rows.len().max(1) as f64,
+        }))?;
+    }
+    Ok(())
+}
+
+/// `index --ann`: the ANN graph of an existing embedding index. The options are checked
+/// first; the atlas is not opened (only its directory names the default index).
+fn run_ann(args: &Args) -> anyhow::Result<()> {
+    require_ann()?;
+    let options = AnnOptions {
+        connectivity: args.connectivity,
+        expansion_add: args.expansion_add,
+        expansion_search: args.expansion_search,
+        quantization: args.ann_quantization,
+        threads: 0,
+    };
+    options.validate().map_err(anyhow::Error::msg)?;
+    let index = match &args.index {
+        Some(dir) => dir.clone(),
+        None => {
+            let atlas = args
+                .atlas
+                .clone()
+                .unwrap_or_else(linksmith_atlas::default_atlas_dir);
+            let model = load_model(args.model.as_deref())?;
+            default_index_dir(&atlas, &model.fingerprint, args.source)
+        }
+    };
+    let started = Instant::now();
+    let bars = Bars::default();
+    let built = build_ann_with_progress(
+        &index,
+        args.ann_dir.as_deref(),
+        &options,
+        &|event| bars.draw(event),
+        cancel_flag(),
+    );
+    bars.finish();
+    let built =
+        built.with_context(|| format!("cannot build the ANN index of {}", index.display()))?;
+    let seconds = started.elapsed().as_secs_f64();
+    let header = &built.header;
+    eprintln!(
+        "built the ANN index of {} rows in {:.1} s (adding rows {:.1} s, {} threads) into {}: {} bytes, {:.0} per mechanism",
+        header.count,
+        seconds,
+        header.build_seconds,
+        header.threads,
+        built.dir.display(),
+        header.file_bytes,
+        header.file_bytes as f64 / header.count.max(1) as f64
+    );
+    if args.json {
+        print_json(&serde_json::json!({
+            "index": index,
+            "ann_dir": built.dir,
+            "header": header,
+            "seconds": seconds,
+            "bytes_per_mechanism": header.file_bytes as f64 / header.count.max(1) as f64,
         }))?;
     }
     Ok(())

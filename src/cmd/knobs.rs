@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use linksmith_app::retrievers::{Mode, Retrievers};
+use linksmith_app::retrievers::{AnnChoice, Mode, Retrievers};
 use linksmith_make::LayerOptions;
 use linksmith_synth::SynthesisOptions;
 
@@ -69,6 +69,18 @@ pub struct Knobs {
     /// on first use for the default atlas; `linksmith index` builds one for another atlas).
     #[arg(help_heading = "Atlas and retrieval", long)]
     pub index: Option<PathBuf>,
+    /// The learned retriever searches its embedding index through the index's ANN graph
+    /// (`linksmith index --ann` builds it) instead of scanning every row: approximate, much
+    /// faster on a large atlas. Needs a linksmith built with the `ann` feature.
+    #[arg(help_heading = "Atlas and retrieval", long)]
+    pub ann: bool,
+    /// With --ann: directory of the ANN files (default: the embedding index's directory).
+    #[arg(help_heading = "Atlas and retrieval", long, requires = "ann")]
+    pub ann_dir: Option<PathBuf>,
+    /// With --ann: candidate list size of a search (default: the build's); a search looks at
+    /// no fewer candidates than --retrieve asks for.
+    #[arg(help_heading = "Atlas and retrieval", long, requires = "ann")]
+    pub ann_expansion_search: Option<usize>,
     /// 0: start from the retrieved mechanisms as registration placed them; other values move
     /// each start by a small random rotation, scaling and shift (deterministically), which
     /// keeps its traced shape, to explore nearby local optima.
@@ -124,14 +136,23 @@ fn parse_box(text: &str) -> Result<[f64; 4], String> {
 }
 
 impl Knobs {
-    /// The retrievers these flags select (`default_atlas`: no --atlas was given).
-    pub fn retrievers(&self, default_atlas: bool) -> Retrievers {
-        Retrievers::new(
+    /// The retrievers these flags select (`default_atlas`: no --atlas was given); refused
+    /// (before any work) for `--ann` in a build without the `ann` feature or with the exact
+    /// retriever.
+    pub fn retrievers(&self, default_atlas: bool) -> anyhow::Result<Retrievers> {
+        let retrievers = Retrievers::new(
             self.retriever,
             self.model.clone(),
             self.index.clone(),
             default_atlas,
-        )
+        );
+        if !self.ann {
+            return Ok(retrievers);
+        }
+        retrievers.with_ann(AnnChoice {
+            dir: self.ann_dir.clone(),
+            expansion_search: self.ann_expansion_search,
+        })
     }
 
     /// The options these flags describe.

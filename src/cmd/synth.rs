@@ -96,8 +96,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_layers: args.max_layers,
     };
     options.validate()?;
+    let retrievers = args.knobs.retrievers(args.atlas.is_none())?;
     let atlas = open_atlas(args.atlas.as_deref(), args.atlas_size)?;
-    let retrievers = args.knobs.retrievers(args.atlas.is_none());
     let bars = Bars::default();
     let design = linksmith_app::design(
         &target,

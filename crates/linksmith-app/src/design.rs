@@ -174,7 +174,8 @@ pub struct Design {
     /// The atlas directory and its size.
     pub atlas: PathBuf,
     pub atlas_size: usize,
-    /// Which retriever found the starting mechanisms: "exact" or "learned".
+    /// Which retriever found the starting mechanisms: "exact", "learned" or "learned-ann"
+    /// (the learned one through its ANN graph).
     pub retriever: String,
 }
 

@@ -1,5 +1,6 @@
-//! Choosing the retriever: the exact FFT search or the learned embedding index, and the
-//! model built into LinkSmith.
+//! Choosing the retriever: the exact FFT search or the learned embedding index (scanned, or
+//! searched through its ANN graph with the `ann` feature), and the model built into
+//! LinkSmith.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -7,6 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 use linksmith_atlas::Atlas;
+use linksmith_learn::ann::{AnnHeader, AnnOptions};
 use linksmith_learn::index::{HEADER_FILE, IndexOptions, build_index, default_index_dir};
 use linksmith_learn::{Encoder, IndexSource, LearnedRetriever};
 use linksmith_retrieve::{ExactRetriever, Retriever};
@@ -66,6 +68,28 @@ impl std::str::FromStr for Mode {
     }
 }
 
+/// Whether this build has the `ann` feature (the ANN index of the learned retriever).
+pub const ANN_AVAILABLE: bool = cfg!(feature = "ann");
+
+const NO_ANN: &str = "this linksmith was built without the `ann` feature, so it has no ANN \
+     index; rebuild it with `cargo build --release --features ann`";
+
+/// The error of every ANN request in a build without the `ann` feature.
+pub fn require_ann() -> anyhow::Result<()> {
+    anyhow::ensure!(ANN_AVAILABLE, NO_ANN);
+    Ok(())
+}
+
+/// The learned retriever's ANN graph: where its files are and how wide it searches.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct AnnChoice {
+    /// Directory of the ANN files (default: the embedding index's directory).
+    pub dir: Option<PathBuf>,
+    /// Candidate list size of a search (default: the build's setting; at least the
+    /// candidates asked for).
+    pub expansion_search: Option<usize>,
+}
+
 /// The retrievers of a run; the learned one is loaded (and its index built for the
 /// default atlas) on first use.
 pub struct Retrievers {
@@ -74,6 +98,7 @@ pub struct Retrievers {
     model: Option<PathBuf>,
     index: Option<PathBuf>,
     build_missing_index: bool,
+    ann: Option<AnnChoice>,
     learned: OnceLock<Result<LearnedRetriever, String>>,
 }
 
@@ -91,8 +116,26 @@ impl Retrievers {
             model,
             index,
             build_missing_index: default_atlas,
+            ann: None,
             learned: OnceLock::new(),
         }
+    }
+
+    /// The learned retriever searches through its ANN graph (`linksmith index --ann` builds
+    /// it; it is never built on first use). Refused, before any work, in a build without
+    /// the `ann` feature, with the exact retriever, and for a zero expansion.
+    pub fn with_ann(mut self, ann: AnnChoice) -> anyhow::Result<Retrievers> {
+        require_ann()?;
+        anyhow::ensure!(
+            self.mode != Mode::Exact,
+            "the ANN index belongs to the learned retriever: use it with --retriever learned or auto, not exact"
+        );
+        anyhow::ensure!(
+            ann.expansion_search != Some(0),
+            "the ANN expansion_search must be at least 1"
+        );
+        self.ann = Some(ann);
+        Ok(self)
     }
 
     /// The retriever for a closed or open target. The learned one is loaded on first use
@@ -162,13 +205,100 @@ impl Retrievers {
                 )?;
             }
         }
-        Ok(LearnedRetriever::open(
-            model.encoder,
-            &model.fingerprint,
-            atlas,
-            Some(&dir),
-        )?)
+        let retriever =
+            LearnedRetriever::open(model.encoder, &model.fingerprint, atlas, Some(&dir))?;
+        match &self.ann {
+            None => Ok(retriever),
+            Some(choice) => open_ann(retriever, &dir, choice),
+        }
     }
+}
+
+#[cfg(feature = "ann")]
+fn open_ann(
+    retriever: LearnedRetriever,
+    index_dir: &Path,
+    choice: &AnnChoice,
+) -> anyhow::Result<LearnedRetriever> {
+    let dir = choice
+        .dir
+        .clone()
+        .unwrap_or_else(|| linksmith_learn::ann::default_ann_dir(index_dir));
+    Ok(retriever.open_ann(&dir, choice.expansion_search)?)
+}
+
+#[cfg(not(feature = "ann"))]
+fn open_ann(_: LearnedRetriever, _: &Path, _: &AnnChoice) -> anyhow::Result<LearnedRetriever> {
+    anyhow::bail!(NO_ANN)
+}
+
+/// What [`build_ann_with_progress`] built.
+#[derive(Debug, Clone)]
+pub struct AnnBuilt {
+    /// Where the ANN files are.
+    pub dir: PathBuf,
+    /// Their header (settings, rows, build seconds, file bytes).
+    pub header: AnnHeader,
+}
+
+/// Builds the ANN graph of the embedding index in `index_dir` into `ann_dir` (default: the
+/// index's directory) under that directory's lock, reporting a stage named "ann" (one unit
+/// per row). Fails clearly in a build without the `ann` feature.
+pub fn build_ann_with_progress(
+    index_dir: &Path,
+    ann_dir: Option<&Path>,
+    options: &AnnOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<AnnBuilt> {
+    require_ann()?;
+    options.validate().map_err(anyhow::Error::msg)?;
+    anyhow::ensure!(
+        index_dir.join(HEADER_FILE).exists(),
+        "no embedding index at {}: build it first with `linksmith index`",
+        index_dir.display()
+    );
+    let dir = ann_dir
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| linksmith_learn::ann::default_ann_dir(index_dir));
+    build_ann_unlocked(index_dir, &dir, options, progress, cancel)
+}
+
+#[cfg(feature = "ann")]
+fn build_ann_unlocked(
+    index_dir: &Path,
+    dir: &Path,
+    options: &AnnOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &AtomicBool,
+) -> anyhow::Result<AnnBuilt> {
+    let embeddings = linksmith_learn::EmbeddingIndex::open(index_dir)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let _lock = lock_index_dir(dir, progress)?;
+    progress(Progress::Stage {
+        name: "ann".into(),
+        total: embeddings.len(),
+    });
+    let total = RunningTotal::new(progress);
+    let on_done = |done: usize| total.reach(done);
+    let mut ann = linksmith_learn::ann::AnnIndex::build(&embeddings, options, &on_done, cancel)?;
+    ann.save(dir)
+        .with_context(|| format!("cannot write the ANN index into {}", dir.display()))?;
+    Ok(AnnBuilt {
+        dir: dir.to_path_buf(),
+        header: ann.header().clone(),
+    })
+}
+
+#[cfg(not(feature = "ann"))]
+fn build_ann_unlocked(
+    _: &Path,
+    _: &Path,
+    _: &AnnOptions,
+    _: &(dyn Fn(Progress) + Sync),
+    _: &AtomicBool,
+) -> anyhow::Result<AnnBuilt> {
+    anyhow::bail!(NO_ANN)
 }
 
 /// Builds the embedding index of `atlas` in `dir` with `model`, reporting a stage named

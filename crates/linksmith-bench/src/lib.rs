@@ -10,6 +10,8 @@ use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
+#[cfg(feature = "ann")]
+mod ann;
 mod atlas;
 mod metrics;
 mod retrieval;
@@ -26,11 +28,14 @@ pub enum BenchName {
     Atlas,
     /// Learned retrieval: query latency (1M, 10M), index build time, recall vs exact.
     Retrieval,
+    /// The ANN index (the `ann` feature): recall@k against the exact scan, query latency of
+    /// both, build time, bytes per mechanism.
+    Ann,
 }
 
 impl BenchName {
     /// Every benchmark with its name and a line saying what it measures.
-    pub const ALL: [(BenchName, &'static str, &'static str); 4] = [
+    pub const ALL: [(BenchName, &'static str, &'static str); 5] = [
         (
             BenchName::Simulate,
             "simulate",
@@ -50,6 +55,11 @@ impl BenchName {
             BenchName::Retrieval,
             "retrieval",
             "learned retrieval: query latency (1M, 10M), index build time, recall vs exact",
+        ),
+        (
+            BenchName::Ann,
+            "ann",
+            "ANN index (feature `ann`): recall@k vs the exact scan, query latency of both, build time, bytes per mechanism",
         ),
     ];
 
@@ -93,6 +103,18 @@ pub struct BenchOptions {
     pub test_curves: usize,
     /// retrieval: also measure the exact retriever's recall (about 1 s per query).
     pub exact: bool,
+    /// ann: the embedding index (default: the atlas's, for the model and source).
+    pub index: Option<PathBuf>,
+    /// ann: directory of the ANN files, built there when missing (default: the index's).
+    pub ann_dir: Option<PathBuf>,
+    /// ann: settings of a build (when the files are missing).
+    pub ann: linksmith_learn::ann::AnnOptions,
+    /// ann: candidate list sizes to measure (empty: the build's).
+    pub expansion_search: Vec<usize>,
+    /// ann: the k of recall@k and of the timed searches.
+    pub top_k: Vec<usize>,
+    /// ann: only rows of mechanisms with at most this many joints (the eligibility filter).
+    pub max_joints: Option<usize>,
 }
 
 impl Default for BenchOptions {
@@ -104,6 +126,12 @@ impl Default for BenchOptions {
             source: linksmith_learn::IndexSource::Curve,
             test_curves: 100,
             exact: true,
+            index: None,
+            ann_dir: None,
+            ann: linksmith_learn::ann::AnnOptions::default(),
+            expansion_search: Vec::new(),
+            top_k: vec![10, 1500],
+            max_joints: None,
         }
     }
 }
@@ -161,6 +189,13 @@ pub fn run(
         BenchName::Metrics => metrics::run(&reporter, options.quick),
         BenchName::Atlas => atlas::run(&reporter, options.quick),
         BenchName::Retrieval => retrieval::run(&reporter, options, progress, cancel),
+        #[cfg(feature = "ann")]
+        BenchName::Ann => ann::run(&reporter, options, progress, cancel),
+        #[cfg(not(feature = "ann"))]
+        BenchName::Ann => {
+            linksmith_app::retrievers::require_ann()?;
+            Ok(())
+        }
     }
 }
 

@@ -223,7 +223,12 @@ fn synthetic_index(rows: usize, dim: usize, seed: u64) -> EmbeddingIndex {
 
 /// The query for test mechanism `index`: its curve in a random pose (full) or a random half
 /// of it as an open stroke, prepared as `synth` prepares a target.
-fn test_query(atlas: &Atlas, index: usize, full: bool, seed: u64) -> anyhow::Result<Query> {
+pub(crate) fn test_query(
+    atlas: &Atlas,
+    index: usize,
+    full: bool,
+    seed: u64,
+) -> anyhow::Result<Query> {
     let mut rng = ChaCha8Rng::seed_from_u64(0xBE4C_0000 + seed);
     let curve = atlas.curve(index);
     let n = curve.len();
