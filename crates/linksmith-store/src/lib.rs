@@ -174,12 +174,14 @@ impl Staged {
 /// A local directory for the output `location`: itself when local, else a fresh temporary
 /// directory under `work` (default: the system's temporary directory) to publish. Its path
 /// inside the temporary directory is `out`, which does not exist yet (jobs create their
-/// output directory themselves).
+/// output directory themselves). A remote location is probed first (one listing), so a
+/// missing bucket or refused credentials fail before the job's work, not after it.
 pub fn stage_output(location: &Location, work: Option<&Path>) -> Result<Staged> {
     match location {
         Location::Local(path) => Ok(Staged::local(path)),
         Location::Remote(url) => {
             require_remote_support(url)?;
+            probe(url)?;
             let temp = temp_dir(work)?;
             Ok(Staged {
                 location: location.clone(),
@@ -253,6 +255,11 @@ fn require_remote_support(url: &str) -> Result<()> {
 }
 
 #[cfg(feature = "object-store")]
+fn probe(url: &str) -> Result<()> {
+    remote::probe(url)
+}
+
+#[cfg(feature = "object-store")]
 fn upload_dir(local: &Path, url: &str, commit: &str) -> Result<u64> {
     remote::upload_dir(local, url, commit)
 }
@@ -265,6 +272,11 @@ fn download_dir(url: &str, local: &Path, commit: &str) -> Result<u64> {
 #[cfg(feature = "object-store")]
 fn read_object(url: &str) -> Result<Vec<u8>> {
     remote::read_object(url)
+}
+
+#[cfg(not(feature = "object-store"))]
+fn probe(url: &str) -> Result<()> {
+    require_remote_support(url)
 }
 
 #[cfg(not(feature = "object-store"))]

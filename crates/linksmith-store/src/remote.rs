@@ -80,6 +80,19 @@ fn object_path(prefix: &ObjectPath, relative: &Path, url: &str) -> Result<Object
     Ok(path)
 }
 
+/// Lists at most one object under `url`: the store answers, the bucket exists and the
+/// credentials may list it. Checked before a job spends its time on an output it could not
+/// upload (it does not prove write access).
+pub(crate) fn probe(url: &str) -> Result<()> {
+    let (store, prefix) = open(url)?;
+    runtime(url)?.block_on(async {
+        match store.list(Some(&prefix)).next().await {
+            Some(Err(e)) => Err(transfer(url, e)),
+            _ => Ok(()),
+        }
+    })
+}
+
 pub(crate) fn upload_dir(local: &Path, url: &str, commit: &str) -> Result<u64> {
     let (store, prefix) = open(url)?;
     let mut files = files_under(local)?;
