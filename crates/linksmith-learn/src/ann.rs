@@ -619,20 +619,8 @@ mod built {
     mod tests {
         use super::*;
         use crate::IndexDtype;
+        use crate::index::random_rows;
         use rand::{Rng, SeedableRng};
-
-        fn random_rows(n: usize, dim: usize, seed: u64) -> Vec<f32> {
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let mut rows = vec![0.0f32; n * dim];
-            for r in rows.chunks_mut(dim) {
-                for v in r.iter_mut() {
-                    *v = rng.random_range(-1.0..1.0);
-                }
-                let norm = r.iter().map(|v| v * v).sum::<f32>().sqrt();
-                r.iter_mut().for_each(|v| *v /= norm);
-            }
-            rows
-        }
 
         /// Rows near a few hundred centres: like embeddings, clustered, so neighbours are
         /// meaningful (uniform random 32-d vectors have almost equidistant neighbours).

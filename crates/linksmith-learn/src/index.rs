@@ -576,23 +576,25 @@ pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
     sum
 }
 
+/// `n` random unit rows of `dim` values (seeded), for this crate's search tests.
+#[cfg(test)]
+pub(crate) fn random_rows(n: usize, dim: usize, seed: u64) -> Vec<f32> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut rows = vec![0.0f32; n * dim];
+    for r in rows.chunks_mut(dim) {
+        for v in r.iter_mut() {
+            *v = rng.random_range(-1.0..1.0);
+        }
+        let norm = r.iter().map(|v| v * v).sum::<f32>().sqrt();
+        r.iter_mut().for_each(|v| *v /= norm);
+    }
+    rows
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
-
-    fn random_rows(n: usize, dim: usize, seed: u64) -> Vec<f32> {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mut rows = vec![0.0f32; n * dim];
-        for r in rows.chunks_mut(dim) {
-            for v in r.iter_mut() {
-                *v = rng.random_range(-1.0..1.0);
-            }
-            let norm = r.iter().map(|v| v * v).sum::<f32>().sqrt();
-            r.iter_mut().for_each(|v| *v /= norm);
-        }
-        rows
-    }
 
     #[test]
     fn search_matches_brute_force_and_respects_the_filter() {
