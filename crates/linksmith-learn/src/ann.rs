@@ -196,11 +196,16 @@ impl AnnHeader {
     }
 
     /// Checks that this header describes a graph of `index` (same rows, dimension, model,
-    /// atlas, source and storage); `path` names the header in the error.
-    pub fn check_against(&self, index: &crate::EmbeddingIndex, path: &Path) -> crate::Result<()> {
+    /// atlas, source and storage); `header` names its file in the error (`None`: an unsaved
+    /// build).
+    pub fn check_against(
+        &self,
+        index: &crate::EmbeddingIndex,
+        header: Option<&Path>,
+    ) -> crate::Result<()> {
         let h = index.header();
         let mismatch = |what: &'static str, ann: String, index: String| crate::Error::AnnMismatch {
-            path: path.to_path_buf(),
+            header: header.map(Path::to_path_buf),
             what,
             ann,
             index,
@@ -278,8 +283,9 @@ mod built {
     pub struct AnnIndex {
         header: AnnHeader,
         index: Index,
-        /// The graph file (for errors); the header is beside it.
-        path: PathBuf,
+        /// The graph file once saved or opened (its header is beside it); `None` for a build
+        /// not saved yet.
+        path: Option<PathBuf>,
     }
 
     impl std::fmt::Debug for AnnIndex {
@@ -304,6 +310,11 @@ mod built {
             path: path.to_path_buf(),
             message: format!("{what}: {e}"),
         }
+    }
+
+    /// A USearch failure while building in memory (no file involved yet).
+    fn unsaved(what: &str, e: impl std::fmt::Display) -> Error {
+        Error::Index(format!("ANN build: {what}: {e}"))
     }
 
     fn utf8(path: &Path) -> Result<&str> {
@@ -333,7 +344,6 @@ mod built {
         ) -> Result<AnnIndex> {
             options.validate().map_err(Error::Index)?;
             let h = embeddings.header();
-            let placeholder = PathBuf::from("(in memory)");
             let index = Index::new(&IndexOptions {
                 dimensions: h.dim,
                 metric: MetricKind::Cos,
@@ -343,7 +353,7 @@ mod built {
                 expansion_search: options.expansion_search,
                 multi: false,
             })
-            .map_err(|e| native(&placeholder, "cannot create the USearch index", e))?;
+            .map_err(|e| unsaved("cannot create the USearch index", e))?;
             let pool = match options.threads {
                 0 | 1 => None,
                 n => Some(
@@ -359,13 +369,7 @@ mod built {
             };
             index
                 .reserve_capacity_and_threads(embeddings.len(), threads)
-                .map_err(|e| {
-                    native(
-                        &placeholder,
-                        &format!("cannot reserve {} rows", embeddings.len()),
-                        e,
-                    )
-                })?;
+                .map_err(|e| unsaved(&format!("cannot reserve {} rows", embeddings.len()), e))?;
             let started = Instant::now();
             let dim = h.dim;
             let mut buffer = Vec::new();
@@ -380,7 +384,7 @@ mod built {
                     let key = (done + offset) as u64;
                     index
                         .add(key, row)
-                        .map_err(|e| native(&placeholder, &format!("cannot add row {key}"), e))
+                        .map_err(|e| unsaved(&format!("cannot add row {key}"), e))
                 };
                 if threads == 1 {
                     buffer.chunks_exact(dim).enumerate().try_for_each(add)?;
@@ -416,7 +420,7 @@ mod built {
                     usearch_version: usearch::version().to_string(),
                 },
                 index,
-                path: placeholder,
+                path: None,
             })
         }
 
@@ -442,7 +446,7 @@ mod built {
             drop(file);
             std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
             self.header.file_bytes = bytes;
-            self.path = path;
+            self.path = Some(path);
             let json = serde_json::to_vec_pretty(&self.header).expect("header serialises");
             write_atomic(&header_path, &json)
         }
@@ -452,7 +456,7 @@ mod built {
         pub fn open(dir: &Path, embeddings: &EmbeddingIndex) -> Result<AnnIndex> {
             let header = AnnHeader::read(dir)?;
             let header_path = dir.join(ANN_HEADER_FILE);
-            header.check_against(embeddings, &header_path)?;
+            header.check_against(embeddings, Some(&header_path))?;
             let path = dir.join(ANN_FILE);
             let bytes = match std::fs::metadata(&path) {
                 Ok(m) => m.len(),
@@ -501,7 +505,7 @@ mod built {
             Ok(AnnIndex {
                 header,
                 index,
-                path,
+                path: Some(path),
             })
         }
 
@@ -510,9 +514,24 @@ mod built {
             &self.header
         }
 
-        /// The graph file (`(in memory)` before [`AnnIndex::save`]).
-        pub fn path(&self) -> &Path {
-            &self.path
+        /// The graph file; `None` before [`AnnIndex::save`].
+        pub fn path(&self) -> Option<&Path> {
+            self.path.as_deref()
+        }
+
+        /// The header file beside the graph file; `None` before [`AnnIndex::save`].
+        pub fn header_path(&self) -> Option<PathBuf> {
+            self.path
+                .as_ref()
+                .map(|p| p.with_file_name(ANN_HEADER_FILE))
+        }
+
+        /// An error of USearch on this index, naming its file when it has one.
+        fn failure(&self, what: &str, e: impl std::fmt::Display) -> Error {
+            match &self.path {
+                Some(path) => native(path, what, e),
+                None => unsaved(what, e),
+            }
         }
 
         /// The candidate list size searches use (at least `k`).
@@ -551,7 +570,7 @@ mod built {
             let dim = self.header.dim;
             if embeddings.len() != self.header.count || embeddings.header().dim != dim {
                 return Err(Error::AnnMismatch {
-                    path: self.path.clone(),
+                    header: self.header_path(),
                     what: "rows",
                     ann: self.header.count.to_string(),
                     index: embeddings.len().to_string(),
@@ -573,7 +592,7 @@ mod built {
                     self.index
                         .filtered_search(q, k, |key| keep(key as usize))
                         .map(|m| m.keys)
-                        .map_err(|e| native(&self.path, "ANN search failed", e))
+                        .map_err(|e| self.failure("ANN search failed", e))
                 })
                 .collect::<Result<_>>()?;
             let mut rows: Vec<usize> = per_variant

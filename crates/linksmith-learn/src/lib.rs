@@ -60,11 +60,12 @@ pub enum Error {
     },
     /// An ANN index was built from another embedding index than the one it is opened with.
     #[error(
-        "{path}: an ANN index built for {what} {ann}, but the embedding index has {index}; rebuild it with `linksmith index --ann`"
+        "{}: an ANN index built for {what} {ann}, but the embedding index has {index}; rebuild it with `linksmith index --ann`",
+        .header.as_ref().map_or_else(|| "an unsaved ANN index".into(), |p| p.display().to_string())
     )]
     AnnMismatch {
-        /// The ANN header.
-        path: PathBuf,
+        /// The ANN header (`None`: an index built in memory and not saved).
+        header: Option<PathBuf>,
         /// What differs ("rows", "model fingerprint", "embedding dtype", ...).
         what: &'static str,
         /// The ANN file's value.

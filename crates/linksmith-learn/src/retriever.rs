@@ -42,7 +42,8 @@ impl LearnedRetriever {
     /// exact scan.
     #[cfg(feature = "ann")]
     pub fn with_ann(mut self, ann: crate::ann::AnnIndex) -> Result<Self> {
-        ann.header().check_against(&self.index, ann.path())?;
+        ann.header()
+            .check_against(&self.index, ann.header_path().as_deref())?;
         self.ann = Some(ann);
         Ok(self)
     }
@@ -51,12 +52,14 @@ impl LearnedRetriever {
     /// [`crate::ann::default_ann_dir`]), searching with `expansion_search` candidates when
     /// given (else the build's setting).
     #[cfg(feature = "ann")]
-    pub fn open_ann(self, dir: &Path, expansion_search: Option<usize>) -> Result<Self> {
+    pub fn open_ann(mut self, dir: &Path, expansion_search: Option<usize>) -> Result<Self> {
+        // `open` checks the files against this retriever's index.
         let mut ann = crate::ann::AnnIndex::open(dir, &self.index)?;
         if let Some(expansion) = expansion_search {
             ann.set_expansion_search(expansion);
         }
-        self.with_ann(ann)
+        self.ann = Some(ann);
+        Ok(self)
     }
 
     /// The ANN graph searches go through, if any.
