@@ -166,7 +166,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
-    let dir = args.out.unwrap_or_else(default_atlas_dir);
+    let out = match &args.out {
+        Some(path) => Location::parse(&path.to_string_lossy())?,
+        None => Location::Local(default_atlas_dir()),
+    };
     let options = GenerateOptions {
         count: args.count,
         seed: args.seed,
@@ -178,7 +181,6 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
     };
     let bars = Bars::default();
     if let Some(shard) = args.shard {
-        let out = Location::parse(&dir.to_string_lossy())?;
         let result = generate_atlas_part(
             &out,
             &options,
@@ -194,7 +196,7 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
         }
         return outln!(
             "atlas part {shard} {}: chunks {}..{}, {} mechanisms{}, {}",
-            dir.display(),
+            out,
             summary.chunks[0],
             summary.chunks[1],
             summary.mechanisms,
@@ -209,12 +211,11 @@ fn run_generate(args: GenerateArgs) -> anyhow::Result<()> {
             human_bytes(summary.bytes)
         );
     }
-    if Location::parse(&dir.to_string_lossy())?.is_remote() {
+    let Location::Local(dir) = out else {
         anyhow::bail!(
-            "--out {}: a whole atlas is generated into a local directory (it is memory-mapped); write parts to object stores with --shard I/N, and `atlas merge --out URL` uploads a merged one",
-            dir.display()
+            "--out {out}: a whole atlas is generated into a local directory (it is memory-mapped); write parts to object stores with --shard I/N, and `atlas merge --out URL` uploads a merged one"
         );
-    }
+    };
     let result = generate_atlas(&dir, &options, &|event| bars.draw(event), cancel_flag());
     bars.finish();
     let summary =
