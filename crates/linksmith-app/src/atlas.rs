@@ -148,7 +148,7 @@ pub fn generate_atlas_part(
 }
 
 /// Uploads a staged output (nothing for a local one), saying so.
-fn publish(
+pub(crate) fn publish(
     staged: linksmith_store::Staged,
     commit: &str,
     progress: &(dyn Fn(Progress) + Sync),
@@ -520,7 +520,8 @@ fn convert_earlier_default(
     )));
     match linksmith_atlas::convert_layout(&source, dir, wanted.layout, &|_, _| {}, cancel) {
         Ok(_) => {}
-        Err(linksmith_atlas::Error::OutputExists { .. }) if dir.join("manifest.json").exists() => {}
+        Err(linksmith_atlas::Error::OutputExists { .. })
+            if dir.join(linksmith_atlas::manifest::MANIFEST_FILE).exists() => {}
         Err(error) => {
             return Err(error).with_context(|| {
                 format!(

@@ -261,11 +261,11 @@ pub fn build_ann_with_progress(
     let dir = ann_dir
         .map(Path::to_path_buf)
         .unwrap_or_else(|| linksmith_learn::ann::default_ann_dir(index_dir));
-    build_ann_unlocked(index_dir, &dir, options, progress, cancel)
+    build_ann_under_lock(index_dir, &dir, options, progress, cancel)
 }
 
 #[cfg(feature = "ann")]
-fn build_ann_unlocked(
+fn build_ann_under_lock(
     index_dir: &Path,
     dir: &Path,
     options: &AnnOptions,
@@ -291,7 +291,7 @@ fn build_ann_unlocked(
 }
 
 #[cfg(not(feature = "ann"))]
-fn build_ann_unlocked(
+fn build_ann_under_lock(
     _: &Path,
     _: &Path,
     _: &AnnOptions,
@@ -390,13 +390,7 @@ pub fn build_index_shard(
             cancel,
         )?;
     }
-    if out.is_remote() {
-        progress(Progress::Note(format!("uploading to {out}")));
-    }
-    staged
-        .publish(linksmith_learn::index::HEADER_FILE)
-        .with_context(|| format!("cannot publish {out}"))?;
-    Ok(())
+    crate::atlas::publish(staged, linksmith_learn::index::HEADER_FILE, progress)
 }
 
 /// Joins index shards (local or remote: downloaded first) into the index `dir` (under its
