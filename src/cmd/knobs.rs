@@ -41,13 +41,17 @@ pub struct Knobs {
     /// Candidates kept for stage 2 [default: 30; fast 6; thorough 150].
     #[arg(help_heading = "Effort", long)]
     pub keep: Option<usize>,
-    /// BFGS iterations in stage 2 [default: 1000; fast 500; thorough 2000; reference 150].
+    /// BFGS iterations in stage 2 [default: 1000; fast 1000; thorough 2000; reference 150].
     #[arg(help_heading = "Effort", long)]
     pub stage2_iterations: Option<usize>,
-    /// Crank samples in stage 2; the final check always uses 2000 [default: 1000; fast 300;
+    /// Crank samples in stage 2; the final check always uses 2000 [default: 1000; fast 180;
     /// reference 2000].
     #[arg(help_heading = "Effort", long)]
     pub stage2_steps: Option<usize>,
+    /// Candidates that stage 2's successive halving refines to its end, at least [default:
+    /// twice the solutions asked for; fast 4].
+    #[arg(help_heading = "Effort", long)]
+    pub finalists: Option<usize>,
     /// Weight of the ordered distance in the objective [default: 5; reference 0.25].
     #[arg(help_heading = "Effort", long)]
     pub od_weight: Option<f64>,
@@ -167,6 +171,7 @@ impl Knobs {
             keep: self.keep.unwrap_or(base.keep),
             stage2_iterations: self.stage2_iterations.unwrap_or(base.stage2_iterations),
             stage2_steps: self.stage2_steps.unwrap_or(base.stage2_steps),
+            finalists: self.finalists.or(base.finalists),
             max_joints: self.max_joints.first().copied(),
             allow_mirror: !self.no_mirror,
             od_weight: self.od_weight.unwrap_or(base.od_weight),

@@ -44,6 +44,11 @@ pub struct SynthesisOptions {
     pub stage2_iterations: usize,
     /// Crank samples in stage 2.
     pub stage2_steps: usize,
+    /// Candidates that stage 2's successive halving refines to its end, at least (`None`:
+    /// twice `solutions`); the rest stop after the first or second round and are still
+    /// checked and returned if they pass.
+    #[serde(default)]
+    pub finalists: Option<usize>,
     /// Distinct solutions returned.
     pub solutions: usize,
     /// Only mechanisms with at most this many joints.
@@ -126,6 +131,7 @@ impl Default for SynthesisOptions {
             keep: 30,
             stage2_iterations: 1000,
             stage2_steps: 1000,
+            finalists: None,
             solutions: 5,
             max_joints: None,
             allow_mirror: true,
@@ -155,7 +161,7 @@ impl SynthesisOptions {
         ),
         (
             "fast",
-            "about a second: 6 candidates refined 500 iterations at 300 crank samples, for drawing and previews",
+            "about a second: 6 candidates refined 1000 iterations at 180 crank samples (the best 4 to the end), for drawing and previews",
         ),
         (
             "thorough",
@@ -179,14 +185,18 @@ impl SynthesisOptions {
     }
 
     /// About a second per curve on two cores: 600 retrieved, 60 re-ranked, the best 6 of
-    /// stage 1 refined 500 iterations at 300 crank samples.
+    /// stage 1 refined 1000 iterations at 180 crank samples, the best 4 of them to the end.
+    /// Iterations pay more than crank samples or candidates here: against 500 iterations at
+    /// 300 samples for all 6 (the same second) the error on the alphabet's strokes fell
+    /// about threefold (docs/RESULTS.md).
     pub fn fast() -> Self {
         Self {
             retrieve: 600,
             rerank: 60,
             keep: 6,
-            stage2_iterations: 500,
-            stage2_steps: 300,
+            stage2_iterations: 1000,
+            stage2_steps: 180,
+            finalists: Some(4),
             ..Self::default()
         }
     }
@@ -224,6 +234,7 @@ impl SynthesisOptions {
             ("rerank", self.rerank),
             ("keep", self.keep),
             ("solutions", self.solutions),
+            ("finalists", self.finalists.unwrap_or(1)),
         ] {
             if value == 0 {
                 return bad(name, format!("{name} must be at least 1"));
@@ -422,6 +433,9 @@ pub struct StageCounts {
     pub verified: usize,
     /// Refined candidates refused by the final check, by reason.
     pub rejected: Rejections,
+    /// Candidates of the reserve refined because none of the first ones passed the final
+    /// check (0: the first ones sufficed, or there was no reserve); included in `stage1`.
+    pub rescued: usize,
 }
 
 /// Why refined candidates were refused by the final check.
@@ -675,7 +689,7 @@ pub fn synthesize(
     };
     let retrieved = retriever.retrieve(atlas, &query, options.retrieve)?;
     let counts_retrieved = retrieved.len();
-    let mut ranked = rerank(
+    let (mut ranked, reserve) = rerank(
         target,
         atlas,
         &retrieved,
@@ -706,7 +720,7 @@ pub fn synthesize(
             Err(error) => return Err(error.into()),
         };
         front_extra += found.len();
-        let class_ranked = rerank(
+        let (class_ranked, _) = rerank(
             target,
             atlas,
             &found,
@@ -745,126 +759,39 @@ pub fn synthesize(
         .collect();
     progress(Event::Candidates(candidates.clone()));
 
-    // Seeds: each atlas mechanism moved into the working frame.
-    let seeds: Vec<Seed> = ranked
-        .par_iter()
-        .filter_map(|(_, index, registration)| {
-            let mechanism = working_mechanism(atlas, *index, registration, target)?;
-            let mechanism = if options.seed == 0 {
-                mechanism
-            } else {
-                jittered(&mechanism, options.seed, *index).unwrap_or(mechanism)
-            };
-            let linkage = Linkage::new(&mechanism);
-            let mut x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
-            if !target.closed {
-                let [start, end] = initial_range(&mechanism, &linkage, target)?;
-                x.extend([start, end]);
-            }
-            Some(Seed {
-                atlas_index: *index,
-                mirrored: registration.mirrored,
-                linkage,
-                mechanism,
-                start: x.clone(),
-                state: State::new(x),
-            })
-        })
-        .collect();
-
-    // Stage 1.
-    let stage1_started = Instant::now();
-    let mut seeds = refine_all(
-        seeds,
-        target,
-        options.stage1_steps,
-        options.stage1_iterations,
-        options,
-        &limits.penalties,
-        "stage 1",
-        progress,
-        cancel,
-        deadline,
-    );
-    check_cancel()?;
-    let stage1_evaluations: usize = seeds.iter().map(|s| s.state.evaluations).sum();
-    seeds.retain(|s| s.state.value.is_finite());
-    let stage1_count = seeds.len();
-    seeds.sort_by(by_value);
-    // The best `keep` overall, and with the front the best few of every joint class.
-    let mut per_class = [0usize; linksmith_mech::MAX_JOINTS + 1];
-    let seeds: Vec<Seed> = seeds
-        .into_iter()
-        .enumerate()
-        .filter_map(|(rank, seed)| {
-            let class = seed.mechanism.joint_count().min(linksmith_mech::MAX_JOINTS);
-            let take =
-                rank < options.keep || (options.front && per_class[class] < front_keep(class));
-            take.then(|| {
-                per_class[class] += 1;
-                seed
-            })
-        })
-        .collect();
-    let stage1_s = stage1_started.elapsed().as_secs_f64();
-    let mut anytime = Anytime::default();
-    anytime.check(&seeds, target, options, &limits, started, progress);
-
-    // Stage 2.
-    let stage2_started = Instant::now();
-    let mut seeds = seeds;
-    for seed in &mut seeds {
-        seed.state.reset_objective();
-    }
-    let stage2_count = seeds.len();
-    let evaluations_before_stage2: usize = seeds.iter().map(|s| s.state.evaluations).sum();
-    let seeds = stage2(
-        seeds,
+    let run = Run {
         target,
         options,
-        &limits,
-        &mut anytime,
+        limits: &limits,
         started,
         progress,
         cancel,
         deadline,
-    )?;
-    let stage2_evaluations = seeds
-        .iter()
-        .map(|s| s.state.evaluations)
-        .sum::<usize>()
-        .saturating_sub(evaluations_before_stage2);
-
-    // Final check at 2000 angles in the user's units, certified between them.
-    progress(Event::Stage {
-        name: "check",
-        total: seeds.len(),
-    });
-    let finished: Vec<std::result::Result<(f64, Solution), Rejections>> = seeds
-        .par_iter()
-        .map(|seed| {
-            let outcome = finish(seed, target, options, &limits);
-            progress(Event::Advance(1));
-            outcome
-        })
-        .collect();
-    let mut rejected = Rejections::default();
-    let mut solutions: Vec<(f64, Solution)> = Vec::new();
-    for outcome in finished {
-        match outcome {
-            Ok(solution) => solutions.push(solution),
-            Err(reason) => rejected.add(&reason),
-        }
+    };
+    let mut pass = run.refine_and_check(atlas, &ranked)?;
+    // Nothing passed: the reserve's compact candidates get the same refinement once (a
+    // stroke whose best fits all sprawl, like a straight line fitted by a flat stretch of a
+    // large loop), unless the time limit is already up.
+    let mut rescued = 0;
+    if pass.solutions.is_empty()
+        && !reserve.is_empty()
+        && deadline.is_none_or(|d| Instant::now() < d)
+    {
+        let second = run.refine_and_check(atlas, &reserve)?;
+        rescued = second.stage1;
+        pass.add(second);
     }
-    let verified = solutions.len();
-    // A candidate checked on the way that ended worse (or refused) keeps its better form.
-    for (rank, snapshot) in anytime.snapshots {
-        keep_better(&mut solutions, rank, snapshot);
-    }
-    progress(Event::Verified {
-        checked: seeds.len(),
+    let Pass {
+        mut solutions,
+        rejected,
+        stage1: stage1_count,
+        stage2: stage2_count,
+        stage1_evaluations,
+        stage2_evaluations,
         verified,
-    });
+        stage1_s,
+        stage2_s,
+    } = pass;
     solutions.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.atlas_index.cmp(&b.1.atlas_index))
@@ -897,7 +824,6 @@ pub fn synthesize(
             rejected.advice(&limits),
         )));
     }
-    let stage2_s = stage2_started.elapsed().as_secs_f64();
     Ok(SynthesisResult {
         solutions: distinct,
         timings: Timings {
@@ -915,9 +841,204 @@ pub fn synthesize(
             stage2_evaluations,
             verified,
             rejected,
+            rescued,
         },
         front,
     })
+}
+
+/// What one refinement pass needs besides its candidates.
+struct Run<'a> {
+    target: &'a Target,
+    options: &'a SynthesisOptions,
+    limits: &'a Limits,
+    started: Instant,
+    progress: &'a (dyn Fn(Event) + Sync),
+    cancel: &'a AtomicBool,
+    deadline: Option<Instant>,
+}
+
+/// The outcome of refining one list of ranked candidates.
+struct Pass {
+    /// Verified solutions (with their rank), final forms and the better anytime snapshots.
+    solutions: Vec<(f64, Solution)>,
+    rejected: Rejections,
+    stage1: usize,
+    stage2: usize,
+    stage1_evaluations: usize,
+    stage2_evaluations: usize,
+    verified: usize,
+    stage1_s: f64,
+    /// Stage 2 and the final check.
+    stage2_s: f64,
+}
+
+impl Pass {
+    fn add(&mut self, other: Pass) {
+        self.solutions.extend(other.solutions);
+        self.rejected.add(&other.rejected);
+        self.stage1 += other.stage1;
+        self.stage2 += other.stage2;
+        self.stage1_evaluations += other.stage1_evaluations;
+        self.stage2_evaluations += other.stage2_evaluations;
+        self.verified += other.verified;
+        self.stage1_s += other.stage1_s;
+        self.stage2_s += other.stage2_s;
+    }
+}
+
+impl Run<'_> {
+    /// Stage 1 on every ranked candidate, stage 2 on the best `keep` (with the front, also
+    /// the best few of every joint class), then the final check.
+    fn refine_and_check(&self, atlas: &Atlas, ranked: &[Ranked]) -> Result<Pass> {
+        let Run {
+            target,
+            options,
+            limits,
+            started,
+            progress,
+            cancel,
+            deadline,
+        } = *self;
+        let check_cancel = || {
+            if cancel.load(Ordering::Relaxed) {
+                Err(Error::Cancelled)
+            } else {
+                Ok(())
+            }
+        };
+        // Seeds: each atlas mechanism moved into the working frame.
+        let seeds: Vec<Seed> = ranked
+            .par_iter()
+            .filter_map(|(_, index, registration)| {
+                let mechanism = working_mechanism(atlas, *index, registration, target)?;
+                let mechanism = if options.seed == 0 {
+                    mechanism
+                } else {
+                    jittered(&mechanism, options.seed, *index).unwrap_or(mechanism)
+                };
+                let linkage = Linkage::new(&mechanism);
+                let mut x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
+                if !target.closed {
+                    let [start, end] = initial_range(&mechanism, &linkage, target)?;
+                    x.extend([start, end]);
+                }
+                Some(Seed {
+                    atlas_index: *index,
+                    mirrored: registration.mirrored,
+                    linkage,
+                    mechanism,
+                    start: x.clone(),
+                    state: State::new(x),
+                })
+            })
+            .collect();
+
+        // Stage 1.
+        let stage1_started = Instant::now();
+        let mut seeds = refine_all(
+            seeds,
+            target,
+            options.stage1_steps,
+            options.stage1_iterations,
+            options,
+            &limits.penalties,
+            "stage 1",
+            progress,
+            cancel,
+            deadline,
+        );
+        check_cancel()?;
+        let stage1_evaluations: usize = seeds.iter().map(|s| s.state.evaluations).sum();
+        seeds.retain(|s| s.state.value.is_finite());
+        let stage1_count = seeds.len();
+        seeds.sort_by(by_value);
+        // The best `keep` overall, and with the front the best few of every joint class.
+        let mut per_class = [0usize; linksmith_mech::MAX_JOINTS + 1];
+        let seeds: Vec<Seed> = seeds
+            .into_iter()
+            .enumerate()
+            .filter_map(|(rank, seed)| {
+                let class = seed.mechanism.joint_count().min(linksmith_mech::MAX_JOINTS);
+                let take =
+                    rank < options.keep || (options.front && per_class[class] < front_keep(class));
+                take.then(|| {
+                    per_class[class] += 1;
+                    seed
+                })
+            })
+            .collect();
+        let stage1_s = stage1_started.elapsed().as_secs_f64();
+        let mut anytime = Anytime::default();
+        anytime.check(&seeds, target, options, limits, started, progress);
+
+        // Stage 2.
+        let stage2_started = Instant::now();
+        let mut seeds = seeds;
+        for seed in &mut seeds {
+            seed.state.reset_objective();
+        }
+        let stage2_count = seeds.len();
+        let evaluations_before_stage2: usize = seeds.iter().map(|s| s.state.evaluations).sum();
+        let seeds = stage2(
+            seeds,
+            target,
+            options,
+            limits,
+            &mut anytime,
+            started,
+            progress,
+            cancel,
+            deadline,
+        )?;
+        let stage2_evaluations = seeds
+            .iter()
+            .map(|s| s.state.evaluations)
+            .sum::<usize>()
+            .saturating_sub(evaluations_before_stage2);
+
+        // Final check at 2000 angles in the user's units, certified between them.
+        progress(Event::Stage {
+            name: "check",
+            total: seeds.len(),
+        });
+        let finished: Vec<std::result::Result<(f64, Solution), Rejections>> = seeds
+            .par_iter()
+            .map(|seed| {
+                let outcome = finish(seed, target, options, limits);
+                progress(Event::Advance(1));
+                outcome
+            })
+            .collect();
+        let mut rejected = Rejections::default();
+        let mut solutions: Vec<(f64, Solution)> = Vec::new();
+        for outcome in finished {
+            match outcome {
+                Ok(solution) => solutions.push(solution),
+                Err(reason) => rejected.add(&reason),
+            }
+        }
+        let verified = solutions.len();
+        // A candidate checked on the way that ended worse (or refused) keeps its better form.
+        for (rank, snapshot) in anytime.snapshots {
+            keep_better(&mut solutions, rank, snapshot);
+        }
+        progress(Event::Verified {
+            checked: seeds.len(),
+            verified,
+        });
+        Ok(Pass {
+            solutions,
+            rejected,
+            stage1: stage1_count,
+            stage2: stage2_count,
+            stage1_evaluations,
+            stage2_evaluations,
+            verified,
+            stage1_s,
+            stage2_s: stage2_started.elapsed().as_secs_f64(),
+        })
+    }
 }
 
 /// The joint counts present in the atlas (at most `max_joints`), fewest first.
@@ -974,6 +1095,11 @@ fn working_mechanism(
 /// refined), an open stroke onto the sub-arc it fits best (residual in the stroke's units). With a largest extent, candidates
 /// whose registered mechanism sprawls beyond it rank lower: their residual is multiplied by
 /// `(1 + excess)^2`, `excess` the relative overshoot of the extent limit.
+///
+/// Also returns the reserve (empty without an extent limit): up to `count` other
+/// candidates, ranked the same way over every registration instead of the best fits only,
+/// which favours compact ones; refined only when none of the first list passes the final
+/// check.
 fn rerank(
     target: &Target,
     atlas: &Atlas,
@@ -982,7 +1108,7 @@ fn rerank(
     count: usize,
     limits: &Limits,
     cancel: &AtomicBool,
-) -> Vec<Ranked> {
+) -> (Vec<Ranked>, Vec<Ranked>) {
     // An open stroke can be drawn over part of a candidate's loop (the learned retriever
     // finds candidates by such partial matches) or, retracing, over its whole loop: it is
     // registered both ways, onto the sub-arc it fits best and as its there-and-back loop onto
@@ -1044,9 +1170,8 @@ fn rerank(
         })
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut reserve = Vec::new();
     if let Some(limit) = options.max_extent {
-        // Look deeper than `count` so that compact candidates can move up.
-        ranked.truncate(3 * count);
         let working_diagonal = limits.target_diagonal / target.scale;
         // A simple open stroke (a line, an arc) fits a piece of many loops almost exactly,
         // mostly on mechanisms far larger than the stroke; below this residual (an RMS
@@ -1058,7 +1183,10 @@ fn rerank(
         } else {
             OPEN_RESIDUAL_FLOOR
         };
-        ranked = ranked
+        // Every registration is weighed by its extent (a short simulation each, cheap beside
+        // the registrations): the best fits among the first `3 * count` by residual are
+        // re-ranked with it, and the rest of the list, compact first, is the reserve.
+        let weighed: Vec<Ranked> = ranked
             .into_par_iter()
             .map(|(residual, index, registration)| {
                 if cancel.load(Ordering::Relaxed) {
@@ -1073,10 +1201,30 @@ fn rerank(
                 (residual.max(floor) * factor, index, registration)
             })
             .collect();
+        // Looking deeper than `count` lets compact candidates move up; looking at all of
+        // them would trade the best fits for compact poor ones.
+        ranked = weighed[..weighed.len().min(3 * count)].to_vec();
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        reserve = weighed;
+        reserve.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     }
-    // The better of an open stroke's two registrations of each candidate.
-    let mut seen = std::collections::HashSet::new();
+    let ranked = best_registrations(ranked, count, &[], target, atlas, options);
+    let reserve = best_registrations(reserve, count, &ranked, target, atlas, options);
+    (ranked, reserve)
+}
+
+/// The first `count` candidates of `ranked` (sorted by key) not in `taken`, each with its
+/// better registration (an open stroke registers every candidate two ways), a closed
+/// target's with its sub-point offset refined.
+fn best_registrations(
+    mut ranked: Vec<Ranked>,
+    count: usize,
+    taken: &[Ranked],
+    target: &Target,
+    atlas: &Atlas,
+    options: &SynthesisOptions,
+) -> Vec<Ranked> {
+    let mut seen: std::collections::HashSet<usize> = taken.iter().map(|entry| entry.1).collect();
     ranked.retain(|entry| seen.insert(entry.1));
     ranked.truncate(count);
     // Whole-point shifts leave up to half a point spacing of sliding between the two
@@ -1164,7 +1312,8 @@ fn stage2(
         done += iterations;
         if round > 0 {
             seeds.sort_by(by_value);
-            let survivors = ((count as f64 * fraction).ceil() as usize).max(2 * options.solutions);
+            let survivors = ((count as f64 * fraction).ceil() as usize)
+                .max(options.finalists.unwrap_or(2 * options.solutions));
             let mut class_seen = [false; linksmith_mech::MAX_JOINTS + 1];
             #[allow(clippy::type_complexity)]
             let (kept, dropped): (Vec<(bool, Seed)>, Vec<(bool, Seed)>) = seeds
@@ -1457,9 +1606,12 @@ fn initial_range(mechanism: &Mechanism, linkage: &Linkage, target: &Target) -> O
     if total <= 0.0 {
         return None;
     }
-    let closed_path = resample(&path[..SAMPLES], target.points.len(), true);
+    // The stroke at the re-ranking's resolution: this only picks where refinement starts
+    // (the range is refined with the rest), and the search costs about the square of it.
+    let stroke = resample(&target.points, OPEN_RERANK_POINTS, false);
+    let closed_path = resample(&path[..SAMPLES], stroke.len(), true);
     let arc = linksmith_curve::best_sub_arc(
-        &target.points,
+        &stroke,
         &closed_path,
         &linksmith_curve::SubArcOptions::default(),
     )

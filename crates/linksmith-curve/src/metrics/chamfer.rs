@@ -117,7 +117,20 @@ impl NearestGrid {
         let mut r = 0i64;
         loop {
             let (x0, x1, y0, y1) = (cx - r, cx + r, cy - r, cy + r);
-            for j in y0.max(0)..=y1.min(ny - 1) {
+            // Once the ring's sides lie left and right of the grid, only its top and bottom
+            // rows hold cells: skip the rows between (else a thin vertical set, one column
+            // wide, costs every far query the square of its ring count).
+            let sides_outside = x0 < 0 && x1 > nx - 1;
+            let (row_lo, row_hi) = (y0.max(0), y1.min(ny - 1));
+            let rows: [Option<std::ops::RangeInclusive<i64>>; 2] = if sides_outside {
+                [
+                    (y0 >= 0).then_some(y0..=y0),
+                    (y1 < ny && y1 != y0).then_some(y1..=y1),
+                ]
+            } else {
+                [Some(row_lo..=row_hi), None]
+            };
+            for j in rows.into_iter().flatten().flatten() {
                 let full_row = j == y0 || j == y1;
                 let mut visit = |i: i64| {
                     let c = (j * nx + i) as usize;
@@ -315,6 +328,25 @@ mod tests {
         // Degenerate sets: collinear and coincident.
         let line: Vec<[f64; 2]> = (0..100).map(|i| [i as f64, 0.0]).collect();
         assert_eq!(NearestGrid::new(&line).nearest([50.2, 3.0]).unwrap().0, 50);
+        // One column wide (a vertical stroke, straight or slightly bent): far queries on
+        // every side, where the search skips the rows between its ring's top and bottom.
+        for bend in [0.0, 1e-7, 1e-3] {
+            let column: Vec<[f64; 2]> = (0..500)
+                .map(|i| {
+                    let y = i as f64 * 0.01;
+                    [bend * (y - 2.5).powi(2), y]
+                })
+                .collect();
+            let grid = NearestGrid::new(&column);
+            for _ in 0..200 {
+                let q = [rng.random_range(-6.0..6.0), rng.random_range(-4.0..9.0)];
+                let brute = column
+                    .iter()
+                    .map(|&p| squared_distance(p, q))
+                    .fold(f64::INFINITY, f64::min);
+                assert_eq!(grid.nearest(q).unwrap().1, brute, "query {q:?}, bend {bend}");
+            }
+        }
         let same = vec![[1.0, 1.0]; 10];
         assert!(NearestGrid::new(&same).nearest([0.0, 0.0]).is_some());
         assert!(NearestGrid::new(&[]).nearest([0.0, 0.0]).is_none());
