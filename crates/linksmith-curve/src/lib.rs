@@ -43,7 +43,7 @@ pub use error::{Error, Result};
 pub use io::{RawCurve, ReadOptions, parse_csv, parse_json, read_curve, read_curve_with};
 pub use metrics::{
     ChamferWorkspace, NearestGrid, OrderedDistance, OrderedDistancePlan, SubArcMatch,
-    SubArcOptions, best_sub_arc, chamfer_distance, chamfer_distance_brute_force,
+    SubArcOptions, best_sub_arc, best_sub_arc_with, chamfer_distance, chamfer_distance_brute_force,
     chamfer_distance_grad, ordered_distance, ordered_distance_brute_force, ordered_distance_open,
     ordered_distance_raw_at, ordered_distance_raw_grad,
 };
@@ -53,6 +53,6 @@ pub use preprocess::{
 };
 pub use registration::{
     Registration, RegistrationOptions, SubArcRegistration, register, register_grid_search,
-    register_sub_arc,
+    register_sub_arc, register_sub_arc_with, register_with_plan,
 };
 pub use svg::{SvgCurve, SvgOptions, SvgUnits, parse_svg, parse_svg_path_data, parse_svg_with};

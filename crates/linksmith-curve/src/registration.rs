@@ -249,6 +249,24 @@ pub fn register_sub_arc(
     options: &SubArcOptions,
     allow_mirror: bool,
 ) -> Result<SubArcRegistration> {
+    register_sub_arc_with(
+        &mut crate::correlation::FftEngine::new(),
+        target,
+        path,
+        options,
+        allow_mirror,
+    )
+}
+
+/// [`register_sub_arc`] with an engine whose FFT plans carry over from call to call (keep
+/// one per thread when registering many paths: planning computes every twiddle factor).
+pub fn register_sub_arc_with(
+    engine: &mut crate::correlation::FftEngine,
+    target: &[[f64; 2]],
+    path: &[[f64; 2]],
+    options: &SubArcOptions,
+    allow_mirror: bool,
+) -> Result<SubArcRegistration> {
     let m = target.len();
     check_sub_arc_inputs(m, path.len(), options)?;
     if rms_radius(target) <= 0.0 || rms_radius(path) <= 0.0 {
@@ -267,10 +285,8 @@ pub fn register_sub_arc(
     } else {
         &[false]
     };
-    let mut engine = crate::correlation::FftEngine::new();
     let (k, s, reversed) = search_lengths(m, options, |k| {
-        let (residual, s, reversed, _) =
-            score_windows_similarity(&mut engine, target, path, k, mirrors);
+        let (residual, s, reversed, _) = score_windows_similarity(engine, target, path, k, mirrors);
         (residual, s, reversed)
     });
     let (points, start_index) = loop_window(path, k, s, reversed, m);

@@ -39,17 +39,7 @@ const PUBLISH_EVERY: usize = 256;
 /// Subsamples a closed curve to `n` points by arc-length-free index interpolation (atlas
 /// curves are already equidistant), then centres it and scales it to unit RMS radius.
 fn coarse(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [Complex64]) {
-    if len.is_multiple_of(n) {
-        // Every (len / n)-th point: the same values as the interpolation below (at weight
-        // 0), without its floor per point, which this scan of the whole atlas feels.
-        let stride = len / n;
-        for (i, slot) in out.iter_mut().enumerate().take(n) {
-            let a = points(i * stride);
-            *slot = Complex64::new(a[0], a[1]);
-        }
-    } else {
-        interpolate(&points, len, n, out);
-    }
+    subsample(points, len, n, out);
     let mean: Complex64 = out.iter().sum::<Complex64>() / n as f64;
     let mut energy = 0.0;
     for z in out.iter_mut() {
@@ -61,6 +51,21 @@ fn coarse(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [C
         for z in out.iter_mut() {
             *z /= scale;
         }
+    }
+}
+
+/// The subsampling of [`coarse`], neither centred nor scaled.
+fn subsample(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [Complex64]) {
+    if len.is_multiple_of(n) {
+        // Every (len / n)-th point: the same values as the interpolation below (at weight
+        // 0), without its floor per point, which this scan of the whole atlas feels.
+        let stride = len / n;
+        for (i, slot) in out.iter_mut().enumerate().take(n) {
+            let a = points(i * stride);
+            *slot = Complex64::new(a[0], a[1]);
+        }
+    } else {
+        interpolate(&points, len, n, out);
     }
 }
 
@@ -141,9 +146,19 @@ impl ExactRetriever {
         }
     }
 
-    /// Lower bound on the mean squared residual of curve `c` (spectrum given) against the
-    /// query, over every correspondence, rotation and scale.
-    fn lower_bound(&self, spectrum: &[Complex64], query: &QuerySpectra) -> f64 {
+    /// Lower bound on the mean squared residual of curve `c` against the query, over every
+    /// correspondence, rotation and scale, from the spectrum of `c` as subsampled (neither
+    /// centred nor scaled: [`Self::raw_spectrum_of`]) and its centred mean squared radius.
+    ///
+    /// Centring only changes the zeroth coefficient, which the bound leaves out, and scaling
+    /// to unit RMS radius divides every coefficient by the radius, so the bound of the
+    /// normalised curve is this one's divided by `mean_square`: the scan of the whole atlas
+    /// skips two passes over every curve.
+    fn lower_bound(&self, spectrum: &[Complex64], mean_square: f64, query: &QuerySpectra) -> f64 {
+        if mean_square <= 0.0 {
+            // A point: normalising leaves it all zeros, whose bound is 0.
+            return 0.0;
+        }
         let n = self.resolution as isize;
         let h = self.harmonics as isize;
         // This runs once per atlas curve: each magnitude is taken once, for both directions,
@@ -152,6 +167,9 @@ impl ExactRetriever {
         let magnitudes = &mut magnitudes[..(2 * h + 1) as usize];
         let mut cc = 0.0;
         for (slot, k) in magnitudes.iter_mut().zip(-h..=h) {
+            if k == 0 {
+                continue;
+            }
             let power = spectrum[k.rem_euclid(n) as usize].norm_sqr();
             *slot = power.sqrt();
             cc += power;
@@ -169,7 +187,7 @@ impl ExactRetriever {
             best = best.min(bound);
         }
         // Parseval: sum_i |x_i|^2 = sum_k |X_k|^2 / n; the mean over points divides by n again.
-        (best / (n * n) as f64).max(0.0)
+        (best / (n * n) as f64 / mean_square).max(0.0)
     }
 
     /// Exact best mean squared residual and whether it was the mirrored match.
@@ -193,6 +211,31 @@ impl ExactRetriever {
             }
         }
         best
+    }
+
+    /// Puts the spectrum of atlas curve `index`, subsampled but neither centred nor scaled,
+    /// in `plan.spectrum`, and returns the centred curve's mean squared radius.
+    fn raw_spectrum_of(&self, atlas: &Atlas, index: usize, plan: &mut Plan) -> f64 {
+        let mut buffer = [[0.0f32; 2]; linksmith_atlas::format::SCAN_POINTS];
+        let curve = atlas.scan_curve(index).points(&mut buffer);
+        let n = plan.n;
+        subsample(
+            |i| [f64::from(curve[i][0]), f64::from(curve[i][1])],
+            curve.len(),
+            n,
+            &mut plan.spectrum,
+        );
+        // Two read-only passes (a curve far from the origin would lose digits in a one-pass
+        // variance).
+        let mean = plan.spectrum.iter().sum::<Complex64>() / n as f64;
+        let mean_square = plan
+            .spectrum
+            .iter()
+            .map(|z| (z - mean).norm_sqr())
+            .sum::<f64>()
+            / n as f64;
+        plan.fft.forward(&mut plan.spectrum);
+        mean_square
     }
 
     fn spectrum_of(&self, atlas: &Atlas, index: usize, plan: &mut Plan) {
@@ -277,8 +320,10 @@ impl Retriever for ExactRetriever {
                 let end = (start + rows).min(atlas.len());
                 bounds.clear();
                 for i in (start..end).filter(|&i| eligible(i)) {
-                    self.spectrum_of(atlas, i, plan);
-                    bounds.push((self.lower_bound(&plan.spectrum, &spectra), i as u32));
+                    let mean_square = self.raw_spectrum_of(atlas, i, plan);
+                    let bound = self.lower_bound(&plan.spectrum, mean_square, &spectra);
+                    // Less a hair: rounding must not make a bound exceed its exact score.
+                    bounds.push((bound * (1.0 - 1e-9), i as u32));
                 }
                 eligible_total.fetch_add(bounds.len(), Ordering::Relaxed);
                 bounds.sort_unstable_by(order);
@@ -312,5 +357,66 @@ impl Retriever for ExactRetriever {
         }
         let scored = best.into_inner().unwrap_or_else(|p| p.into_inner());
         Ok(scored)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bound from the raw spectrum is the bound of the centred, unit-RMS curve, and at
+    /// most the exact score.
+    #[test]
+    fn the_raw_bound_is_the_normalised_curves_bound_and_below_its_score() {
+        let retriever = ExactRetriever::default();
+        let n = retriever.resolution;
+        let curve = |phase: f64, offset: [f64; 2], size: f64| -> Vec<[f64; 2]> {
+            (0..200)
+                .map(|i| {
+                    let t = std::f64::consts::TAU * i as f64 / 200.0;
+                    [
+                        offset[0] + size * (t.cos() + 0.3 * (2.0 * t + phase).cos()),
+                        offset[1] + size * (0.6 * t.sin() + 0.2 * (3.0 * t).sin()),
+                    ]
+                })
+                .collect()
+        };
+        let query = Query {
+            curve: curve(0.4, [0.0, 0.0], 1.0),
+            target: Vec::new(),
+            closed: true,
+            max_joints: None,
+            min_joints: None,
+            allow_mirror: true,
+            exclude_test_split: false,
+        };
+        let mut plan = Plan::new(n);
+        let spectra = retriever.query_spectra(&query, &mut plan);
+        for (phase, offset, size) in [
+            (0.0, [0.0, 0.0], 1.0),
+            (1.3, [5.0, -2.0], 0.01),
+            (2.9, [-30.0, 7.0], 40.0),
+        ] {
+            let points = curve(phase, offset, size);
+            let mut normalised = vec![Complex64::new(0.0, 0.0); n];
+            coarse(|i| points[i], points.len(), n, &mut normalised);
+            plan.fft.forward(&mut normalised);
+            let expected = retriever.lower_bound(&normalised, 1.0, &spectra);
+            let mut raw = vec![Complex64::new(0.0, 0.0); n];
+            subsample(|i| points[i], points.len(), n, &mut raw);
+            let mean: Complex64 = raw.iter().sum::<Complex64>() / n as f64;
+            let mean_square = raw.iter().map(|z| (z - mean).norm_sqr()).sum::<f64>() / n as f64;
+            plan.fft.forward(&mut raw);
+            let bound = retriever.lower_bound(&raw, mean_square, &spectra);
+            assert!(
+                (bound - expected).abs() <= 1e-12 * expected.max(1e-3),
+                "{bound} against {expected}"
+            );
+            let (score, _) = retriever.exact(&normalised, &spectra, &mut plan);
+            assert!(bound <= score + 1e-12, "bound {bound}, score {score}");
+        }
+        // A single point: the bound is 0.
+        let spectrum = vec![Complex64::new(3.0, 1.0); n];
+        assert_eq!(retriever.lower_bound(&spectrum, 0.0, &spectra), 0.0);
     }
 }

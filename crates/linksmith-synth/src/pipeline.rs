@@ -5,7 +5,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use linksmith_atlas::Atlas;
-use linksmith_curve::{RegistrationOptions, Similarity, register, resample};
+use linksmith_curve::correlation::FftEngine;
+use linksmith_curve::{OrderedDistancePlan, RegistrationOptions, Similarity, register, resample};
 use linksmith_kin::{CrankAngles, Linkage, Trajectories, check_motion, simulate};
 use linksmith_mech::Mechanism;
 use linksmith_retrieve::{Query, Retriever};
@@ -910,7 +911,7 @@ impl Run<'_> {
         // Seeds: each atlas mechanism moved into the working frame.
         let seeds: Vec<Seed> = ranked
             .par_iter()
-            .filter_map(|(_, index, registration)| {
+            .map_init(FftEngine::new, |engine, (_, index, registration)| {
                 let mechanism = working_mechanism(atlas, *index, registration, target)?;
                 let mechanism = if options.seed == 0 {
                     mechanism
@@ -920,7 +921,7 @@ impl Run<'_> {
                 let linkage = Linkage::new(&mechanism);
                 let mut x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
                 if !target.closed {
-                    let [start, end] = initial_range(&mechanism, &linkage, target)?;
+                    let [start, end] = initial_range(engine, &mechanism, &linkage, target)?;
                     x.extend([start, end]);
                 }
                 Some(Seed {
@@ -932,6 +933,7 @@ impl Run<'_> {
                     state: State::new(x),
                 })
             })
+            .flatten()
             .collect();
 
         // Stage 1.
@@ -1124,50 +1126,67 @@ fn rerank(
     };
     let mut ranked: Vec<Ranked> = retrieved
         .par_iter()
-        .flat_map_iter(|candidate| {
-            // Registering thousands of candidates takes seconds on a busy machine: a
-            // cancelled run skips the rest (the caller then reports the cancellation).
-            if cancel.load(Ordering::Relaxed) {
-                return None.into_iter().chain(None);
-            }
-            // Once per candidate: a compact atlas recomputes it by simulation.
-            let stored = atlas.curve(candidate.atlas_index);
-            let sub_arc = stroke.as_ref().and_then(|stroke| {
-                let curve = curve_at(&stored, stored.len());
-                let found = linksmith_curve::register_sub_arc(
-                    stroke,
-                    &curve,
-                    &sub_arc_options,
-                    options.allow_mirror,
+        // One FFT engine and registration plan per thread: planning computes every twiddle
+        // factor, which for a fresh plan per candidate cost more than the transforms.
+        .map_init(
+            || {
+                (
+                    FftEngine::new(),
+                    OrderedDistancePlan::new(target.registration_query.len()).ok(),
                 )
-                .ok()?;
-                let to_traced = target
-                    .registration_to_working
-                    .then(&found.registration.transform());
-                let registration = linksmith_curve::Registration {
-                    translation: to_traced.translation,
-                    scale: to_traced.scale,
-                    angle: to_traced.angle,
-                    mirrored: to_traced.mirrored,
-                    shift: 0,
-                    reversed: found.reversed,
-                    residual: found.residual,
-                };
-                Some((found.residual, candidate.atlas_index, registration))
-            });
-            let curve = curve_at(&stored, target.registration_query.len());
-            let whole_loop = register(
-                &target.registration_query,
-                &curve,
-                RegistrationOptions {
+            },
+            |(engine, plan), candidate| -> [Option<Ranked>; 2] {
+                // Registering thousands of candidates takes seconds on a busy machine: a
+                // cancelled run skips the rest (the caller then reports the cancellation).
+                if cancel.load(Ordering::Relaxed) {
+                    return [None, None];
+                }
+                // Once per candidate: a compact atlas recomputes it by simulation.
+                let stored = atlas.curve(candidate.atlas_index);
+                let sub_arc = stroke.as_ref().and_then(|stroke| {
+                    let curve = curve_at(&stored, stored.len());
+                    let found = linksmith_curve::register_sub_arc_with(
+                        engine,
+                        stroke,
+                        &curve,
+                        &sub_arc_options,
+                        options.allow_mirror,
+                    )
+                    .ok()?;
+                    let to_traced = target
+                        .registration_to_working
+                        .then(&found.registration.transform());
+                    let registration = linksmith_curve::Registration {
+                        translation: to_traced.translation,
+                        scale: to_traced.scale,
+                        angle: to_traced.angle,
+                        mirrored: to_traced.mirrored,
+                        shift: 0,
+                        reversed: found.reversed,
+                        residual: found.residual,
+                    };
+                    Some((found.residual, candidate.atlas_index, registration))
+                });
+                let curve = curve_at(&stored, target.registration_query.len());
+                let whole_loop_options = RegistrationOptions {
                     closed: true,
                     allow_mirror: options.allow_mirror,
-                },
-            )
-            .ok()
-            .map(|registration| (registration.residual, candidate.atlas_index, registration));
-            sub_arc.into_iter().chain(whole_loop)
-        })
+                };
+                let whole_loop = match plan {
+                    Some(plan) => linksmith_curve::register_with_plan(
+                        plan,
+                        &target.registration_query,
+                        &curve,
+                        whole_loop_options,
+                    ),
+                    None => register(&target.registration_query, &curve, whole_loop_options),
+                }
+                .ok()
+                .map(|registration| (registration.residual, candidate.atlas_index, registration));
+                [sub_arc, whole_loop]
+            },
+        )
+        .flat_map_iter(|pair| pair.into_iter().flatten())
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut reserve = Vec::new();
@@ -1585,7 +1604,12 @@ fn refine_offset(
 
 /// The crank-angle range whose path best matches an open target: the best sub-arc of the
 /// full-turn path, mapped from arc length back to crank angle.
-fn initial_range(mechanism: &Mechanism, linkage: &Linkage, target: &Target) -> Option<[f64; 2]> {
+fn initial_range(
+    engine: &mut FftEngine,
+    mechanism: &Mechanism,
+    linkage: &Linkage,
+    target: &Target,
+) -> Option<[f64; 2]> {
     const SAMPLES: usize = 360;
     let angles = CrankAngles::from_angles(
         (0..=SAMPLES)
@@ -1610,7 +1634,8 @@ fn initial_range(mechanism: &Mechanism, linkage: &Linkage, target: &Target) -> O
     // (the range is refined with the rest), and the search costs about the square of it.
     let stroke = resample(&target.points, OPEN_RERANK_POINTS, false);
     let closed_path = resample(&path[..SAMPLES], stroke.len(), true);
-    let arc = linksmith_curve::best_sub_arc(
+    let arc = linksmith_curve::best_sub_arc_with(
+        engine,
         &stroke,
         &closed_path,
         &linksmith_curve::SubArcOptions::default(),

@@ -243,6 +243,59 @@ fn a_straight_stroke_has_a_solution_within_the_default_limits() {
     assert!(best.od_normalized < 0.05, "OD {}", best.od_normalized);
 }
 
+/// Regression: `fast` found nothing for the letter I. A straight stroke fits a flat stretch
+/// of almost any loop, mostly of large mechanisms: when every re-ranked candidate sprawls
+/// beyond the extent limit, the reserve's compact candidates are refined and answer it.
+#[test]
+fn a_stroke_whose_best_fits_all_sprawl_is_answered_from_the_reserve() {
+    let points: Vec<[f64; 2]> = (0..100).map(|i| [3.0, 10.0 + 0.4 * i as f64]).collect();
+    let target = Target::new("line", points, Some(false), 7).unwrap();
+    let options = SynthesisOptions {
+        retrieve: atlas().len(),
+        rerank: 2,
+        keep: 2,
+        max_extent: Some(2.0),
+        min_transmission_deg: 10.0,
+        ..small_options()
+    };
+    let result = synthesize_with(&target, &options).unwrap();
+    assert_eq!(result.counts.rescued, 2, "{:?}", result.counts);
+    assert_eq!(result.counts.stage1, 4, "{:?}", result.counts);
+    let best = &result.solutions[0];
+    assert!(best.extent_ratio <= 2.0, "extent {}", best.extent_ratio);
+    assert!(best.min_transmission_deg >= 10.0);
+}
+
+/// Successive halving keeps `finalists` candidates to the end of stage 2: fewer cost fewer
+/// evaluations, and the best start, refined to the end either way, is still found.
+#[test]
+fn fewer_finalists_spend_fewer_stage_two_evaluations() {
+    let target = Target::new("known", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    let options = |finalists| SynthesisOptions {
+        keep: 8,
+        stage2_iterations: 60,
+        finalists,
+        ..small_options()
+    };
+    let all = synthesize_with(&target, &options(Some(8))).unwrap();
+    let two = synthesize_with(&target, &options(Some(2))).unwrap();
+    assert_eq!(all.counts.stage2, 8);
+    assert_eq!(two.counts.stage2, 8);
+    assert!(
+        two.counts.stage2_evaluations < all.counts.stage2_evaluations,
+        "{} against {}",
+        two.counts.stage2_evaluations,
+        all.counts.stage2_evaluations
+    );
+    for result in [&all, &two] {
+        assert!(
+            result.solutions[0].od_normalized < 1e-3,
+            "{:?}",
+            result.counts
+        );
+    }
+}
+
 #[test]
 fn when_every_candidate_is_refused_the_error_says_how_close_they_came() {
     let target = Target::new(
@@ -580,6 +633,13 @@ fn out_of_range_options_are_refused_before_any_work() {
                 ..small_options()
             },
             "units",
+        ),
+        (
+            SynthesisOptions {
+                finalists: Some(0),
+                ..small_options()
+            },
+            "finalists",
         ),
     ] {
         let error = synthesize_with(&target, &options).unwrap_err().to_string();

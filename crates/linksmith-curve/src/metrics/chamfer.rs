@@ -344,7 +344,11 @@ mod tests {
                     .iter()
                     .map(|&p| squared_distance(p, q))
                     .fold(f64::INFINITY, f64::min);
-                assert_eq!(grid.nearest(q).unwrap().1, brute, "query {q:?}, bend {bend}");
+                assert_eq!(
+                    grid.nearest(q).unwrap().1,
+                    brute,
+                    "query {q:?}, bend {bend}"
+                );
             }
         }
         let same = vec![[1.0, 1.0]; 10];

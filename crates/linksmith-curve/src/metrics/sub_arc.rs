@@ -154,12 +154,22 @@ pub fn best_sub_arc(
     path: &[[f64; 2]],
     options: &SubArcOptions,
 ) -> Result<SubArcMatch> {
+    best_sub_arc_with(&mut FftEngine::new(), target, path, options)
+}
+
+/// [`best_sub_arc`] with an engine whose FFT plans carry over from call to call (keep one
+/// per thread when matching many paths).
+pub fn best_sub_arc_with(
+    engine: &mut FftEngine,
+    target: &[[f64; 2]],
+    path: &[[f64; 2]],
+    options: &SubArcOptions,
+) -> Result<SubArcMatch> {
     let m = target.len();
     check_sub_arc_inputs(m, path.len(), options)?;
-    let mut engine = FftEngine::new();
     let centre = crate::preprocess::centroid(target);
     let (k, s, reversed) = search_lengths(m, options, |k| {
-        score_windows(&mut engine, target, centre, path, k)
+        score_windows(engine, target, centre, path, k)
     });
     let (points, start_index) = loop_window(path, k, s, reversed, m);
     let od_raw = ordered_distance_raw_at(target, &points, 0, false)?;
