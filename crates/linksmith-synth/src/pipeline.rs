@@ -1630,17 +1630,17 @@ fn initial_range(
     if total <= 0.0 {
         return None;
     }
-    // The stroke at the re-ranking's resolution: this only picks where refinement starts
-    // (the range is refined with the rest), and the search costs about the square of it.
-    let stroke = resample(&target.points, OPEN_RERANK_POINTS, false);
-    let closed_path = resample(&path[..SAMPLES], stroke.len(), true);
-    let arc = linksmith_curve::best_sub_arc_with(
-        engine,
-        &stroke,
-        &closed_path,
-        &linksmith_curve::SubArcOptions::default(),
-    )
-    .ok()?;
+    // At the stroke's full 200 points: at the re-ranking's 100 the default preset's error on
+    // the alphabet's strokes rose by a fifth (coarser starting ranges settle elsewhere).
+    // Sub-arcs of at least a quarter of the loop, as the re-ranking placed the mechanism by
+    // (the shorter ones cost most: the loop is resampled to 200 / fraction points).
+    let closed_path = resample(&path[..SAMPLES], target.points.len(), true);
+    let options = linksmith_curve::SubArcOptions {
+        length_fractions: (5..=20).map(|k| k as f64 * 0.05).collect(),
+        ..Default::default()
+    };
+    let arc =
+        linksmith_curve::best_sub_arc_with(engine, &target.points, &closed_path, &options).ok()?;
     // Angle at an arc-length fraction (wrapping around the loop).
     let angle_at = |fraction: f64| -> f64 {
         let turns = fraction.floor();
