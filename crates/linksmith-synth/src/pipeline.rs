@@ -782,17 +782,7 @@ pub fn synthesize(
         rescued = second.stage1;
         pass.add(second);
     }
-    let Pass {
-        mut solutions,
-        rejected,
-        stage1: stage1_count,
-        stage2: stage2_count,
-        stage1_evaluations,
-        stage2_evaluations,
-        verified,
-        stage1_s,
-        stage2_s,
-    } = pass;
+    let mut solutions = std::mem::take(&mut pass.solutions);
     solutions.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.atlas_index.cmp(&b.1.atlas_index))
@@ -817,31 +807,32 @@ pub fn synthesize(
     }
     if distinct.is_empty() {
         return Err(Error::NoSolution(format!(
-            "{} retrieved, {stage1_count} refined, {} checked at {} angles and between them: {}{}",
+            "{} retrieved, {} refined, {} checked at {} angles and between them: {}{}",
             counts_retrieved + front_extra,
-            stage2_count,
+            pass.stage1,
+            pass.stage2,
             crate::score::CHECK_STEPS,
-            rejected.describe(),
-            rejected.advice(&limits),
+            pass.rejected.describe(),
+            pass.rejected.advice(&limits),
         )));
     }
     Ok(SynthesisResult {
         solutions: distinct,
         timings: Timings {
             retrieval_s,
-            stage1_s,
-            stage2_s,
+            stage1_s: pass.stage1_s,
+            stage2_s: pass.stage2_s,
             total_s: started.elapsed().as_secs_f64(),
         },
         candidates,
         counts: StageCounts {
             retrieved: counts_retrieved + front_extra,
-            stage1: stage1_count,
-            stage2: stage2_count,
-            stage1_evaluations,
-            stage2_evaluations,
-            verified,
-            rejected,
+            stage1: pass.stage1,
+            stage2: pass.stage2,
+            stage1_evaluations: pass.stage1_evaluations,
+            stage2_evaluations: pass.stage2_evaluations,
+            verified: pass.verified,
+            rejected: pass.rejected,
             rescued,
         },
         front,
