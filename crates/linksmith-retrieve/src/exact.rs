@@ -40,6 +40,12 @@ const PUBLISH_EVERY: usize = 256;
 /// curves are already equidistant), then centres it and scales it to unit RMS radius.
 fn coarse(points: impl Fn(usize) -> [f64; 2], len: usize, n: usize, out: &mut [Complex64]) {
     subsample(points, len, n, out);
+    normalise(out);
+}
+
+/// Centres `out` and scales it to unit RMS radius (a point stays all zeros).
+fn normalise(out: &mut [Complex64]) {
+    let n = out.len();
     let mean: Complex64 = out.iter().sum::<Complex64>() / n as f64;
     let mut energy = 0.0;
     for z in out.iter_mut() {
@@ -85,7 +91,6 @@ struct Plan {
     fft: Correlator,
     spectrum: Vec<Complex64>,
     product: Vec<Complex64>,
-    points: Vec<Complex64>,
 }
 
 impl Plan {
@@ -96,7 +101,6 @@ impl Plan {
             fft: Correlator::new(n),
             spectrum: vec![zero; n],
             product: vec![zero; n],
-            points: vec![zero; n],
         }
     }
 }
@@ -216,15 +220,8 @@ impl ExactRetriever {
     /// Puts the spectrum of atlas curve `index`, subsampled but neither centred nor scaled,
     /// in `plan.spectrum`, and returns the centred curve's mean squared radius.
     fn raw_spectrum_of(&self, atlas: &Atlas, index: usize, plan: &mut Plan) -> f64 {
-        let mut buffer = [[0.0f32; 2]; linksmith_atlas::format::SCAN_POINTS];
-        let curve = atlas.scan_curve(index).points(&mut buffer);
         let n = plan.n;
-        subsample(
-            |i| [f64::from(curve[i][0]), f64::from(curve[i][1])],
-            curve.len(),
-            n,
-            &mut plan.spectrum,
-        );
+        subsample_scan_curve(atlas, index, &mut plan.spectrum);
         // Two read-only passes (a curve far from the origin would lose digits in a one-pass
         // variance).
         let mean = plan.spectrum.iter().sum::<Complex64>() / n as f64;
@@ -238,21 +235,25 @@ impl ExactRetriever {
         mean_square
     }
 
+    /// Puts the spectrum of atlas curve `index`, centred and scaled to unit RMS radius, in
+    /// `plan.spectrum`.
     fn spectrum_of(&self, atlas: &Atlas, index: usize, plan: &mut Plan) {
-        let mut buffer = [[0.0f32; 2]; linksmith_atlas::format::SCAN_POINTS];
-        let curve = atlas.scan_curve(index).points(&mut buffer);
-        let n = plan.n;
-        let mut points = std::mem::take(&mut plan.points);
-        coarse(
-            |i| [f64::from(curve[i][0]), f64::from(curve[i][1])],
-            curve.len(),
-            n,
-            &mut points,
-        );
-        plan.spectrum.copy_from_slice(&points);
-        plan.points = points;
+        subsample_scan_curve(atlas, index, &mut plan.spectrum);
+        normalise(&mut plan.spectrum);
         plan.fft.forward(&mut plan.spectrum);
     }
+}
+
+/// Atlas curve `index`'s scan curve subsampled to `out.len()` points ([`subsample`]).
+fn subsample_scan_curve(atlas: &Atlas, index: usize, out: &mut [Complex64]) {
+    let mut buffer = [[0.0f32; 2]; linksmith_atlas::format::SCAN_POINTS];
+    let curve = atlas.scan_curve(index).points(&mut buffer);
+    subsample(
+        |i| [f64::from(curve[i][0]), f64::from(curve[i][1])],
+        curve.len(),
+        out.len(),
+        out,
+    );
 }
 
 impl Retriever for ExactRetriever {

@@ -665,13 +665,7 @@ pub fn synthesize(
     let deadline = options
         .time_limit_s
         .map(|s| started + std::time::Duration::from_secs_f64(s));
-    let check_cancel = || {
-        if cancel.load(Ordering::Relaxed) {
-            Err(Error::Cancelled)
-        } else {
-            Ok(())
-        }
-    };
+    let check_cancel = || cancelled(cancel);
     let limits = Limits::new(target, options);
 
     // Retrieval, then re-ranking by the exact registration at full resolution.
@@ -700,6 +694,8 @@ pub fn synthesize(
         cancel,
     );
     check_cancel()?;
+    // The reserve leaves out what this first list holds, not the front's additions.
+    let first_listed = ranked.len();
 
     // The front: a retrieval and re-ranking budget of its own for every joint class, so
     // that small mechanisms get refined even where larger ones fit better.
@@ -774,13 +770,24 @@ pub fn synthesize(
     // stroke whose best fits all sprawl, like a straight line fitted by a flat stretch of a
     // large loop), unless the time limit is already up.
     let mut rescued = 0;
-    if pass.solutions.is_empty()
-        && !reserve.is_empty()
+    if let Some(reserve) = reserve
+        && pass.solutions.is_empty()
         && deadline.is_none_or(|d| Instant::now() < d)
     {
-        let second = run.refine_and_check(atlas, &reserve)?;
-        rescued = second.stage1;
-        pass.add(second);
+        let reserve = reserve.rank(
+            &ranked[..first_listed],
+            target,
+            atlas,
+            options,
+            &limits,
+            cancel,
+        );
+        check_cancel()?;
+        if !reserve.is_empty() {
+            let second = run.refine_and_check(atlas, &reserve)?;
+            rescued = second.stage1;
+            pass.add(second);
+        }
     }
     let mut solutions = std::mem::take(&mut pass.solutions);
     solutions.sort_by(|a, b| {
@@ -839,6 +846,15 @@ pub fn synthesize(
     })
 }
 
+/// `Err(Cancelled)` once `cancel` is set.
+fn cancelled(cancel: &AtomicBool) -> Result<()> {
+    if cancel.load(Ordering::Relaxed) {
+        Err(Error::Cancelled)
+    } else {
+        Ok(())
+    }
+}
+
 /// What one refinement pass needs besides its candidates.
 struct Run<'a> {
     target: &'a Target,
@@ -892,13 +908,7 @@ impl Run<'_> {
             cancel,
             deadline,
         } = *self;
-        let check_cancel = || {
-            if cancel.load(Ordering::Relaxed) {
-                Err(Error::Cancelled)
-            } else {
-                Ok(())
-            }
-        };
+        let check_cancel = || cancelled(cancel);
         // Seeds: each atlas mechanism moved into the working frame.
         let seeds: Vec<Seed> = ranked
             .par_iter()
@@ -1089,10 +1099,8 @@ fn working_mechanism(
 /// whose registered mechanism sprawls beyond it rank lower: their residual is multiplied by
 /// `(1 + excess)^2`, `excess` the relative overshoot of the extent limit.
 ///
-/// Also returns the reserve (empty without an extent limit): up to `count` other
-/// candidates, ranked the same way over every registration instead of the best fits only,
-/// which favours compact ones; refined only when none of the first list passes the final
-/// check.
+/// Also returns the [`Reserve`] (none without an extent limit): the registrations the
+/// first list passed over, for the rescue.
 fn rerank(
     target: &Target,
     atlas: &Atlas,
@@ -1101,7 +1109,7 @@ fn rerank(
     count: usize,
     limits: &Limits,
     cancel: &AtomicBool,
-) -> (Vec<Ranked>, Vec<Ranked>) {
+) -> (Vec<Ranked>, Option<Reserve>) {
     // An open stroke can be drawn over part of a candidate's loop (the learned retriever
     // finds candidates by such partial matches) or, retracing, over its whole loop: it is
     // registered both ways, onto the sub-arc it fits best and as its there-and-back loop onto
@@ -1163,64 +1171,115 @@ fn rerank(
                     closed: true,
                     allow_mirror: options.allow_mirror,
                 };
-                let whole_loop = match plan {
-                    Some(plan) => linksmith_curve::register_with_plan(
-                        plan,
-                        &target.registration_query,
-                        &curve,
-                        whole_loop_options,
-                    ),
-                    None => register(&target.registration_query, &curve, whole_loop_options),
-                }
-                .ok()
-                .map(|registration| (registration.residual, candidate.atlas_index, registration));
+                // No plan: the query is too short to register (`register` would refuse it too).
+                let whole_loop = plan
+                    .as_mut()
+                    .and_then(|plan| {
+                        linksmith_curve::register_with_plan(
+                            plan,
+                            &target.registration_query,
+                            &curve,
+                            whole_loop_options,
+                        )
+                        .ok()
+                    })
+                    .map(|registration| {
+                        (registration.residual, candidate.atlas_index, registration)
+                    });
                 [sub_arc, whole_loop]
             },
         )
         .flat_map_iter(|pair| pair.into_iter().flatten())
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut reserve = Vec::new();
+    let mut reserve = None;
     if let Some(limit) = options.max_extent {
-        let working_diagonal = limits.target_diagonal / target.scale;
-        // A simple open stroke (a line, an arc) fits a piece of many loops almost exactly,
-        // mostly on mechanisms far larger than the stroke; below this residual (an RMS
-        // distance of about 3 % of the stroke's RMS radius) the fit cannot tell starts apart
-        // and the extent must. Closed targets are registered onto whole loops and keep their
-        // residuals.
-        let floor = if target.closed {
-            0.0
-        } else {
-            OPEN_RESIDUAL_FLOOR
-        };
-        // Every registration is weighed by its extent (a short simulation each, cheap beside
-        // the registrations): the best fits among the first `3 * count` by residual are
-        // re-ranked with it, and the rest of the list, compact first, is the reserve.
-        let weighed: Vec<Ranked> = ranked
-            .into_par_iter()
-            .map(|(residual, index, registration)| {
-                if cancel.load(Ordering::Relaxed) {
-                    return (residual, index, registration);
-                }
-                let factor = working_mechanism(atlas, index, &registration, target)
-                    .and_then(|m| motion_extent(&m))
-                    .map_or(4.0, |extent| {
-                        let excess = (extent / working_diagonal / limit - 1.0).max(0.0);
-                        (1.0 + excess) * (1.0 + excess)
-                    });
-                (residual.max(floor) * factor, index, registration)
-            })
-            .collect();
         // Looking deeper than `count` lets compact candidates move up; looking at all of
-        // them would trade the best fits for compact poor ones.
-        ranked = weighed[..weighed.len().min(3 * count)].to_vec();
+        // them would trade the best fits for compact poor ones. The rest wait, unweighed, in
+        // the reserve.
+        let rest = ranked.split_off(ranked.len().min(3 * count));
+        let weighed = extent_weighed(ranked, limit, target, atlas, limits, cancel);
+        ranked = weighed.clone();
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        reserve = weighed;
-        reserve.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        reserve = Some(Reserve {
+            weighed,
+            rest,
+            limit,
+            count,
+        });
     }
     let ranked = best_registrations(ranked, count, &[], target, atlas, options);
-    let reserve = best_registrations(reserve, count, &ranked, target, atlas, options);
     (ranked, reserve)
+}
+
+/// Each registration's key weighed by how far its mechanism's motion overshoots the extent
+/// `limit`: the residual (floored for open strokes) times `(1 + excess)^2`.
+fn extent_weighed(
+    entries: Vec<Ranked>,
+    limit: f64,
+    target: &Target,
+    atlas: &Atlas,
+    limits: &Limits,
+    cancel: &AtomicBool,
+) -> Vec<Ranked> {
+    let working_diagonal = limits.target_diagonal / target.scale;
+    // A simple open stroke (a line, an arc) fits a piece of many loops almost exactly,
+    // mostly on mechanisms far larger than the stroke; below this residual (an RMS distance
+    // of about 3 % of the stroke's RMS radius) the fit cannot tell starts apart and the
+    // extent must. Closed targets are registered onto whole loops and keep their residuals.
+    let floor = if target.closed {
+        0.0
+    } else {
+        OPEN_RESIDUAL_FLOOR
+    };
+    entries
+        .into_par_iter()
+        .map(|(residual, index, registration)| {
+            if cancel.load(Ordering::Relaxed) {
+                return (residual, index, registration);
+            }
+            let factor = working_mechanism(atlas, index, &registration, target)
+                .and_then(|m| motion_extent(&m))
+                .map_or(4.0, |extent| {
+                    let excess = (extent / working_diagonal / limit - 1.0).max(0.0);
+                    (1.0 + excess) * (1.0 + excess)
+                });
+            (residual.max(floor) * factor, index, registration)
+        })
+        .collect()
+}
+
+/// The registrations the re-ranking's first list passed over, kept for the rescue: when no
+/// candidate of that list passes the final check, up to `count` others are ranked by the
+/// same extent-weighted key over every registration (not only the best fits), which
+/// favours compact ones. Weighing the rest waits until then.
+struct Reserve {
+    /// The registrations the first list was chosen from, weighed.
+    weighed: Vec<Ranked>,
+    /// The others, by residual, not yet weighed.
+    rest: Vec<Ranked>,
+    limit: f64,
+    count: usize,
+}
+
+impl Reserve {
+    /// The reserve's candidates, best first, leaving out those of `taken`.
+    fn rank(
+        self,
+        taken: &[Ranked],
+        target: &Target,
+        atlas: &Atlas,
+        options: &SynthesisOptions,
+        limits: &Limits,
+        cancel: &AtomicBool,
+    ) -> Vec<Ranked> {
+        let mut all = self.weighed;
+        all.extend(extent_weighed(
+            self.rest, self.limit, target, atlas, limits, cancel,
+        ));
+        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        best_registrations(all, self.count, taken, target, atlas, options)
+    }
 }
 
 /// The first `count` candidates of `ranked` (sorted by key) not in `taken`, each with its
