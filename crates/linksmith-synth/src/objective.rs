@@ -706,10 +706,27 @@ mod tests {
     use rand::SeedableRng;
 
     fn check_gradient(closed: bool, seed: u64) {
-        check_gradient_with(closed, seed, false);
+        check_gradient_with(closed, seed, None);
     }
 
-    fn check_gradient_with(closed: bool, seed: u64, penalised: bool) {
+    /// Limits that every term violates somewhere on the test mechanisms: a strict
+    /// transmission barrier, a box smaller than the motion, a ground box around one corner,
+    /// long shortest links.
+    fn violated_everywhere(scale: f64) -> Penalties {
+        Penalties {
+            transmission_cos: Some(0.3),
+            hard_transmission_cos: Some(0.5),
+            hard_transmission_weight: 50.0,
+            max_extent: Some(0.3),
+            ground_box: Some([-0.1, -0.1, 0.1, 0.1]),
+            min_link: Some(0.8),
+            scale: 1.0,
+        }
+        .scaled(scale)
+    }
+
+    /// `penalty_scale`: with every penalty active at this scale ([`Penalties::scaled`]).
+    fn check_gradient_with(closed: bool, seed: u64, penalty_scale: Option<f64>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mechanism = random_mechanism(
             &mut rng,
@@ -750,20 +767,8 @@ mod tests {
                 chamfer_smoothing: 0.01,
             },
         );
-        // Limits that every term violates somewhere: a strict transmission barrier, a box
-        // smaller than the motion, a ground box around one corner, long shortest links.
-        let problem = if penalised {
-            problem.with_penalties(
-                crate::penalty::Penalties {
-                    transmission_cos: Some(0.3),
-                    hard_transmission_cos: Some(0.5),
-                    hard_transmission_weight: 50.0,
-                    max_extent: Some(0.3),
-                    ground_box: Some([-0.1, -0.1, 0.1, 0.1]),
-                    min_link: Some(0.8),
-                },
-                mechanism.edges(),
-            )
+        let problem = if let Some(penalty_scale) = penalty_scale {
+            problem.with_penalties(violated_everywhere(penalty_scale), mechanism.edges())
         } else {
             problem
         };
@@ -774,7 +779,7 @@ mod tests {
         let mut scratch = Scratch::new(target.len());
         let mut gradient = vec![0.0; problem.dimension()];
         let _ = &target;
-        if penalised {
+        if penalty_scale.is_some() {
             let parts = problem.evaluate_parts(&x, None, &mut scratch).unwrap();
             assert!(parts.penalty > 0.0, "the penalties must be active");
         }
@@ -812,8 +817,66 @@ mod tests {
     #[test]
     fn gradient_with_every_penalty_active_matches_finite_differences() {
         for seed in 0..3 {
-            check_gradient_with(true, seed, true);
-            check_gradient_with(false, seed, true);
+            check_gradient_with(true, seed, Some(1.0));
+            check_gradient_with(false, seed, Some(1.0));
+        }
+        // Stage 1's lighter penalties.
+        check_gradient_with(true, 3, Some(0.1));
+        check_gradient_with(false, 3, Some(0.1));
+    }
+
+    /// A scaled penalty is the same penalty times the scale, in value and gradient; the fit
+    /// terms do not change.
+    #[test]
+    fn scaled_penalties_scale_value_and_gradient() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mechanism = random_mechanism(
+            &mut rng,
+            RandomOptions {
+                joints: 9,
+                margin: 0.05,
+                ..Default::default()
+            },
+        );
+        let linkage = Linkage::new(&mechanism);
+        let target = linksmith_curve::resample(
+            &[[-0.4, -0.3], [0.5, -0.2], [0.3, 0.6], [-0.2, 0.4]],
+            OD_OVERSAMPLING * 40,
+            true,
+        );
+        let options = ObjectiveOptions {
+            steps: 120,
+            od_weight: 0.25,
+            chamfer_smoothing: 0.01,
+        };
+        let x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
+        let mut scratch = Scratch::new(40);
+        let run = |scale: f64, scratch: &mut Scratch| {
+            let problem = Problem::new(&linkage, &target, true, options)
+                .with_penalties(violated_everywhere(scale), mechanism.edges());
+            let mut gradient = vec![0.0; problem.dimension()];
+            problem.evaluate(&x, Some(&mut gradient), scratch).unwrap();
+            let parts = problem.evaluate_parts(&x, None, scratch).unwrap();
+            (parts, gradient)
+        };
+        let (fit_only, fit_gradient) = run(0.0, &mut scratch);
+        let (full, full_gradient) = run(1.0, &mut scratch);
+        let (light, light_gradient) = run(0.1, &mut scratch);
+        assert_eq!(fit_only.penalty, 0.0);
+        assert!(full.penalty > 0.0);
+        assert!((light.penalty - 0.1 * full.penalty).abs() <= 1e-12 * full.penalty);
+        assert_eq!(
+            (light.chamfer, light.ordered_raw),
+            (full.chamfer, full.ordered_raw)
+        );
+        let largest = full_gradient.iter().fold(0.0_f64, |m, g| m.max(g.abs()));
+        for k in 0..x.len() {
+            let expected = fit_gradient[k] + 0.1 * (full_gradient[k] - fit_gradient[k]);
+            assert!(
+                (light_gradient[k] - expected).abs() <= 1e-9 * largest,
+                "variable {k}: {} against {expected}",
+                light_gradient[k]
+            );
         }
     }
 

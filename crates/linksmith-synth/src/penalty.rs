@@ -35,7 +35,7 @@ const LINK_WEIGHT: f64 = 100.0;
 const SOFTMAX_TEMPERATURE: f64 = 0.003;
 
 /// The penalties of one problem (working frame). All off by default.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Penalties {
     /// Dyads whose transmission cosine `|c|` exceeds this are pushed back gently (weight
     /// [`TRANSMISSION_WEIGHT`]).
@@ -51,6 +51,23 @@ pub struct Penalties {
     pub ground_box: Option<[f64; 4]>,
     /// Shortest allowed link.
     pub min_link: Option<f64>,
+    /// Factor on every term's weight: 1 by default and in stage 2, lighter in stage 1 (which
+    /// then ranks its candidates mostly by fit; the pipeline's `STAGE1_PENALTY_SCALE`).
+    pub scale: f64,
+}
+
+impl Default for Penalties {
+    fn default() -> Self {
+        Self {
+            transmission_cos: None,
+            hard_transmission_cos: None,
+            hard_transmission_weight: 0.0,
+            max_extent: None,
+            ground_box: None,
+            min_link: None,
+            scale: 1.0,
+        }
+    }
 }
 
 impl Penalties {
@@ -76,7 +93,13 @@ impl Penalties {
                 [x0 + mx, y0 + my, x1 - mx, y1 - my]
             }),
             min_link: min_link.map(|l| 1.02 * l),
+            scale: 1.0,
         }
+    }
+
+    /// The same limits with every weight multiplied by `scale`.
+    pub fn scaled(self, scale: f64) -> Self {
+        Self { scale, ..self }
     }
 
     /// The same limits with the hard transmission barrier weighted `weight`.
@@ -113,8 +136,11 @@ impl Penalties {
         let steps = paths.steps();
         // (cosine where the barrier starts, weight per sample, normalisation)
         let barriers: Vec<(f64, f64, f64)> = [
-            (self.transmission_cos, TRANSMISSION_WEIGHT),
-            (self.hard_transmission_cos, self.hard_transmission_weight),
+            (self.transmission_cos, self.scale * TRANSMISSION_WEIGHT),
+            (
+                self.hard_transmission_cos,
+                self.scale * self.hard_transmission_weight,
+            ),
         ]
         .into_iter()
         .filter_map(|(kappa, weight)| {
@@ -203,9 +229,9 @@ impl Penalties {
                 for (d, (low, high)) in [(x0, x1), (y0, y1)].into_iter().enumerate() {
                     let below = (low - p[d]).max(0.0);
                     let above = (p[d] - high).max(0.0);
-                    total += GROUND_WEIGHT * (below * below + above * above);
+                    total += self.scale * GROUND_WEIGHT * (below * below + above * above);
                     if let Some((_, direct)) = gradients.as_mut() {
-                        direct[joint][d] += GROUND_WEIGHT * 2.0 * (above - below);
+                        direct[joint][d] += self.scale * GROUND_WEIGHT * 2.0 * (above - below);
                     }
                 }
             }
@@ -219,11 +245,11 @@ impl Penalties {
                 if short <= 0.0 {
                     continue;
                 }
-                total += LINK_WEIGHT * short * short;
+                total += self.scale * LINK_WEIGHT * short * short;
                 if let Some((_, direct)) = gradients.as_mut()
                     && length > 0.0
                 {
-                    let g = -LINK_WEIGHT * 2.0 * short / length;
+                    let g = -self.scale * LINK_WEIGHT * 2.0 * short / length;
                     direct[b][0] += g * dx;
                     direct[b][1] += g * dy;
                     direct[a][0] -= g * dx;
@@ -311,7 +337,7 @@ impl Penalties {
             return 0.0;
         }
         if let Some(adjoint) = adjoint {
-            let e_bar = EXTENT_WEIGHT * 2.0 * excess;
+            let e_bar = self.scale * EXTENT_WEIGHT * 2.0 * excess;
             for (joint, own) in joint_extremes.iter().enumerate() {
                 let (x, y) = paths.path(joint);
                 let (ax, ay) = adjoint.joint_mut(joint);
@@ -336,7 +362,7 @@ impl Penalties {
                 }
             }
         }
-        EXTENT_WEIGHT * excess * excess
+        self.scale * EXTENT_WEIGHT * excess * excess
     }
 }
 

@@ -109,6 +109,22 @@ pub const DEFAULT_MIN_TRANSMISSION_DEG: f64 = 10.0;
 pub const DEFAULT_MAX_EXTENT: f64 = 5.0;
 /// Retrieval budget of each joint class of the front.
 const FRONT_RETRIEVE: usize = 100;
+/// A best verified fit worse than this (CD over the target's RMS radius: a tenth of its
+/// size, plainly visible) also sends the reserve through refinement.
+const POOR_FIT_CD: f64 = 0.1;
+/// Factor on the buildability penalties in stage 1 (stage 2 has them in full).
+///
+/// Atlas mechanisms are random and mostly sprawl or pass near dead centres: their penalties
+/// start at 2 to 4000 against a fit of about 0.3 to 0.7 (the letter M). At full weight stage
+/// 1's ten iterations went to cutting the penalty, the fit got worse (Chamfer 0.41 -> 1.0 on
+/// the candidate that became the best solution), and the ranking that picks stage 2's
+/// candidates sorted by how buildable the raw atlas mechanism was. Which candidates got in
+/// then turned on small changes of the start: the start that gave M's best fit ranked 23rd
+/// with one seed and 55th with another. Stage 2 repairs large violations within its first
+/// round, so stage 1 now ranks mostly by fit. Measured over the alphabet's 24 letters other
+/// than K and X, seeds 0 to 4 (docs/RESULTS.md): 1 gave a mean CD of 0.0125 with a spread of
+/// 21 % between seeds, 0.1 gives 0.0111 and 17 %, 0.01 gives 0.0116 and 26 %.
+const STAGE1_PENALTY_SCALE: f64 = 0.1;
 
 /// Stage-2 candidates of the front's joint class `joints`: inversely proportional to the
 /// joint count (a five-joint candidate costs about a quarter of a twenty-joint one, and small
@@ -435,7 +451,8 @@ pub struct StageCounts {
     /// Refined candidates refused by the final check, by reason.
     pub rejected: Rejections,
     /// Candidates of the reserve refined because none of the first ones passed the final
-    /// check (0: the first ones sufficed, or there was no reserve); included in `stage1`.
+    /// check or only poor fits did (CD above a tenth of the target's RMS radius; 0: the first
+    /// ones sufficed, or there was no reserve); included in `stage1`.
     pub rescued: usize,
 }
 
@@ -766,12 +783,18 @@ pub fn synthesize(
         deadline,
     };
     let mut pass = run.refine_and_check(atlas, &ranked)?;
-    // Nothing passed: the reserve's compact candidates get the same refinement once (a
-    // stroke whose best fits all sprawl, like a straight line fitted by a flat stretch of a
-    // large loop), unless the time limit is already up.
+    // Nothing passed, or only poor fits: the reserve's compact candidates get the same
+    // refinement once (a stroke whose best fits all sprawl, like a straight line fitted by a
+    // flat stretch of a large loop, where the few candidates that pass were pulled in to
+    // fit), unless the time limit is already up.
     let mut rescued = 0;
+    let best_fit = pass
+        .solutions
+        .iter()
+        .map(|(_, solution)| solution.cd_normalized)
+        .fold(f64::INFINITY, f64::min);
     if let Some(reserve) = reserve
-        && pass.solutions.is_empty()
+        && best_fit > POOR_FIT_CD
         && deadline.is_none_or(|d| Instant::now() < d)
     {
         let reserve = reserve.rank(
@@ -945,7 +968,7 @@ impl Run<'_> {
             options.stage1_steps,
             options.stage1_iterations,
             options,
-            &limits.penalties,
+            &limits.penalties.scaled(STAGE1_PENALTY_SCALE),
             "stage 1",
             progress,
             cancel,
@@ -1250,7 +1273,8 @@ fn extent_weighed(
 }
 
 /// The registrations the re-ranking's first list passed over, kept for the rescue: when no
-/// candidate of that list passes the final check, up to `count` others are ranked by the
+/// candidate of that list passes the final check, or only poor fits do ([`POOR_FIT_CD`]),
+/// up to `count` others are ranked by the
 /// same extent-weighted key over every registration (not only the best fits), which
 /// favours compact ones. Weighing the rest waits until then.
 struct Reserve {

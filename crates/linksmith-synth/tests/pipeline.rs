@@ -266,6 +266,28 @@ fn a_stroke_whose_best_fits_all_sprawl_is_answered_from_the_reserve() {
     assert!(best.min_transmission_deg >= 10.0);
 }
 
+/// The same straight stroke with a looser extent limit: one candidate of the first list now
+/// passes, but pulled in from its sprawl it fits the line poorly (CD 1.8 of the stroke's RMS
+/// radius). A poor fit sends the reserve through refinement too; its compact candidates fit.
+#[test]
+fn a_poor_fit_from_the_first_list_is_improved_from_the_reserve() {
+    let points: Vec<[f64; 2]> = (0..100).map(|i| [3.0, 10.0 + 0.4 * i as f64]).collect();
+    let target = Target::new("line", points, Some(false), 7).unwrap();
+    let options = SynthesisOptions {
+        retrieve: atlas().len(),
+        rerank: 2,
+        keep: 2,
+        max_extent: Some(4.0),
+        min_transmission_deg: 10.0,
+        ..small_options()
+    };
+    let result = synthesize_with(&target, &options).unwrap();
+    assert_eq!(result.counts.rescued, 2, "{:?}", result.counts);
+    let best = &result.solutions[0];
+    assert!(best.cd_normalized < 0.02, "CD {}", best.cd_normalized);
+    assert!(best.extent_ratio <= 4.0, "extent {}", best.extent_ratio);
+}
+
 /// Successive halving keeps `finalists` candidates to the end of stage 2: fewer cost fewer
 /// evaluations, and the best start, refined to the end either way, is still found.
 #[test]
