@@ -178,7 +178,7 @@ impl SynthesisOptions {
         ),
         (
             "fast",
-            "about a second: 6 candidates refined 1000 iterations at 180 crank samples (the best 4 to the end), for drawing and previews",
+            "about a second: 6 of 1000 retrieved candidates refined 800 iterations at 180 crank samples (the best 4 to the end), for drawing and previews",
         ),
         (
             "thorough",
@@ -201,17 +201,19 @@ impl SynthesisOptions {
         }
     }
 
-    /// About a second per curve on two cores: 600 retrieved, 60 re-ranked, the best 6 of
-    /// stage 1 refined 1000 iterations at 180 crank samples, the best 4 of them to the end.
+    /// About a second per curve on two cores: 1000 retrieved, 60 re-ranked, the best 6 of
+    /// stage 1 refined 800 iterations at 180 crank samples, the best 4 of them to the end.
     /// Iterations pay more than crank samples or candidates here: against 500 iterations at
     /// 300 samples for all 6 (the same second) the error on the alphabet's strokes fell
-    /// about threefold (docs/RESULTS.md).
+    /// about threefold. The wider retrieval steadies the retracing strokes W and Y (CD 0.04
+    /// to 0.26 and 0.02 to 0.39 over five seeds with 600 retrieved); it costs about 0.1 s of
+    /// re-ranking, paid by 200 fewer iterations (docs/RESULTS.md).
     pub fn fast() -> Self {
         Self {
-            retrieve: 600,
+            retrieve: 1000,
             rerank: 60,
             keep: 6,
-            stage2_iterations: 1000,
+            stage2_iterations: 800,
             stage2_steps: 180,
             finalists: Some(4),
             ..Self::default()
