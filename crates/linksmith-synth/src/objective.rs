@@ -725,17 +725,22 @@ mod tests {
         .scaled(scale)
     }
 
-    /// `penalty_scale`: with every penalty active at this scale ([`Penalties::scaled`]).
-    fn check_gradient_with(closed: bool, seed: u64, penalty_scale: Option<f64>) {
+    /// A random nine-joint test mechanism.
+    fn nine_joints(seed: u64) -> linksmith_mech::Mechanism {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mechanism = random_mechanism(
+        random_mechanism(
             &mut rng,
             RandomOptions {
                 joints: 9,
                 margin: 0.05,
                 ..Default::default()
             },
-        );
+        )
+    }
+
+    /// `penalty_scale`: with every penalty active at this scale ([`Penalties::scaled`]).
+    fn check_gradient_with(closed: bool, seed: u64, penalty_scale: Option<f64>) {
+        let mechanism = nine_joints(seed);
         let linkage = Linkage::new(&mechanism);
         // A target near the mechanism's own path, so the matched pairs are stable.
         let angles = CrankAngles::linspace(0.0, TAU, 41);
@@ -829,15 +834,7 @@ mod tests {
     /// terms do not change.
     #[test]
     fn scaled_penalties_scale_value_and_gradient() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let mechanism = random_mechanism(
-            &mut rng,
-            RandomOptions {
-                joints: 9,
-                margin: 0.05,
-                ..Default::default()
-            },
-        );
+        let mechanism = nine_joints(5);
         let linkage = Linkage::new(&mechanism);
         let target = linksmith_curve::resample(
             &[[-0.4, -0.3], [0.5, -0.2], [0.3, 0.6], [-0.2, 0.4]],

@@ -243,22 +243,28 @@ fn a_straight_stroke_has_a_solution_within_the_default_limits() {
     assert!(best.od_normalized < 0.05, "OD {}", best.od_normalized);
 }
 
-/// Regression: `fast` found nothing for the letter I. A straight stroke fits a flat stretch
-/// of almost any loop, mostly of large mechanisms: when every re-ranked candidate sprawls
-/// beyond the extent limit, the reserve's compact candidates are refined and answer it.
-#[test]
-fn a_stroke_whose_best_fits_all_sprawl_is_answered_from_the_reserve() {
+/// A straight stroke from the whole test atlas with two candidates per list, under
+/// `max_extent` and a 10-degree transmission limit.
+fn straight_stroke_within(max_extent: f64) -> linksmith_synth::SynthesisResult {
     let points: Vec<[f64; 2]> = (0..100).map(|i| [3.0, 10.0 + 0.4 * i as f64]).collect();
     let target = Target::new("line", points, Some(false), 7).unwrap();
     let options = SynthesisOptions {
         retrieve: atlas().len(),
         rerank: 2,
         keep: 2,
-        max_extent: Some(2.0),
+        max_extent: Some(max_extent),
         min_transmission_deg: 10.0,
         ..small_options()
     };
-    let result = synthesize_with(&target, &options).unwrap();
+    synthesize_with(&target, &options).unwrap()
+}
+
+/// Regression: `fast` found nothing for the letter I. A straight stroke fits a flat stretch
+/// of almost any loop, mostly of large mechanisms: when every re-ranked candidate sprawls
+/// beyond the extent limit, the reserve's compact candidates are refined and answer it.
+#[test]
+fn a_stroke_whose_best_fits_all_sprawl_is_answered_from_the_reserve() {
+    let result = straight_stroke_within(2.0);
     assert_eq!(result.counts.rescued, 2, "{:?}", result.counts);
     assert_eq!(result.counts.stage1, 4, "{:?}", result.counts);
     let best = &result.solutions[0];
@@ -271,17 +277,7 @@ fn a_stroke_whose_best_fits_all_sprawl_is_answered_from_the_reserve() {
 /// radius). A poor fit sends the reserve through refinement too; its compact candidates fit.
 #[test]
 fn a_poor_fit_from_the_first_list_is_improved_from_the_reserve() {
-    let points: Vec<[f64; 2]> = (0..100).map(|i| [3.0, 10.0 + 0.4 * i as f64]).collect();
-    let target = Target::new("line", points, Some(false), 7).unwrap();
-    let options = SynthesisOptions {
-        retrieve: atlas().len(),
-        rerank: 2,
-        keep: 2,
-        max_extent: Some(4.0),
-        min_transmission_deg: 10.0,
-        ..small_options()
-    };
-    let result = synthesize_with(&target, &options).unwrap();
+    let result = straight_stroke_within(4.0);
     assert_eq!(result.counts.rescued, 2, "{:?}", result.counts);
     let best = &result.solutions[0];
     assert!(best.cd_normalized < 0.02, "CD {}", best.cd_normalized);
