@@ -561,17 +561,19 @@ fn encode_rows(rows: &[f32], dtype: IndexDtype) -> Vec<u8> {
 
 #[inline]
 pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
-    // Eight independent accumulators let the compiler vectorise the reduction.
+    // Eight independent accumulators let the compiler vectorise the reduction; fixed-size
+    // chunks leave it no bounds checks (indexing by `c * 8 + l` kept it scalar).
     let mut acc = [0.0f32; 8];
-    let chunks = a.len() / 8;
-    for c in 0..chunks {
+    let (a_chunks, a_rest) = a.as_chunks::<8>();
+    let (b_chunks, b_rest) = b[..a.len()].as_chunks::<8>();
+    for (x, y) in a_chunks.iter().zip(b_chunks) {
         for l in 0..8 {
-            acc[l] += a[c * 8 + l] * b[c * 8 + l];
+            acc[l] += x[l] * y[l];
         }
     }
     let mut sum: f32 = acc.iter().sum();
-    for i in chunks * 8..a.len() {
-        sum += a[i] * b[i];
+    for (x, y) in a_rest.iter().zip(b_rest) {
+        sum += x * y;
     }
     sum
 }
@@ -595,6 +597,33 @@ pub(crate) fn random_rows(n: usize, dim: usize, seed: u64) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The dot product at every length around the lane width: the eight lanes summed in
+    /// order, then the tail (the order that keeps the scan's scores, and so the retrieved
+    /// candidates, the same as before it was vectorised), and close to an f64 sum.
+    #[test]
+    fn dot_sums_eight_lanes_then_the_tail() {
+        for n in 0..27 {
+            let a: Vec<f32> = (0..n).map(|i| (0.37 * i as f32).sin()).collect();
+            let b: Vec<f32> = (0..n).map(|i| (0.11 * i as f32 + 1.0).cos()).collect();
+            let mut lanes = [0.0f32; 8];
+            let full = n / 8 * 8;
+            for i in 0..full {
+                lanes[i % 8] += a[i] * b[i];
+            }
+            let mut expected: f32 = lanes.iter().sum();
+            for i in full..n {
+                expected += a[i] * b[i];
+            }
+            assert_eq!(dot(&a, &b).to_bits(), expected.to_bits(), "length {n}");
+            let exact: f64 = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| f64::from(*x) * f64::from(*y))
+                .sum();
+            assert!((f64::from(dot(&a, &b)) - exact).abs() < 1e-5, "length {n}");
+        }
+    }
 
     #[test]
     fn search_matches_brute_force_and_respects_the_filter() {
