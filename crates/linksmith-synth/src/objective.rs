@@ -720,9 +720,8 @@ mod tests {
             max_extent: Some(0.3),
             ground_box: Some([-0.1, -0.1, 0.1, 0.1]),
             min_link: Some(0.8),
-            scale: 1.0,
+            scale,
         }
-        .scaled(scale)
     }
 
     /// A random nine-joint test mechanism.

@@ -222,6 +222,7 @@ impl Penalties {
             total += self.extent_term(limit, paths, gradients.as_mut().map(|(a, _)| &mut **a));
         }
         if let Some([x0, y0, x1, y1]) = self.ground_box {
+            let ground_weight = self.scale * GROUND_WEIGHT;
             for (joint, p) in positions.iter().enumerate() {
                 if !linkage.is_ground(joint) {
                     continue;
@@ -229,14 +230,15 @@ impl Penalties {
                 for (d, (low, high)) in [(x0, x1), (y0, y1)].into_iter().enumerate() {
                     let below = (low - p[d]).max(0.0);
                     let above = (p[d] - high).max(0.0);
-                    total += self.scale * GROUND_WEIGHT * (below * below + above * above);
+                    total += ground_weight * (below * below + above * above);
                     if let Some((_, direct)) = gradients.as_mut() {
-                        direct[joint][d] += self.scale * GROUND_WEIGHT * 2.0 * (above - below);
+                        direct[joint][d] += ground_weight * 2.0 * (above - below);
                     }
                 }
             }
         }
         if let Some(limit) = self.min_link {
+            let link_weight = self.scale * LINK_WEIGHT;
             for &[a, b] in edges {
                 let (pa, pb) = (positions[a], positions[b]);
                 let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
@@ -245,11 +247,11 @@ impl Penalties {
                 if short <= 0.0 {
                     continue;
                 }
-                total += self.scale * LINK_WEIGHT * short * short;
+                total += link_weight * short * short;
                 if let Some((_, direct)) = gradients.as_mut()
                     && length > 0.0
                 {
-                    let g = -self.scale * LINK_WEIGHT * 2.0 * short / length;
+                    let g = -link_weight * 2.0 * short / length;
                     direct[b][0] += g * dx;
                     direct[b][1] += g * dy;
                     direct[a][0] -= g * dx;
@@ -269,6 +271,7 @@ impl Penalties {
     /// largest possible smooth extent is within the limit, the term is skipped.
     fn extent_term(&self, limit: f64, paths: &Trajectories, adjoint: Option<&mut Adjoint>) -> f64 {
         const CUTOFF: f64 = 40.0;
+        let weight = self.scale * EXTENT_WEIGHT;
         let tau = SOFTMAX_TEMPERATURE;
         let joints = paths.joint_count();
         // [max, min] per axis, over all joints and per joint.
@@ -337,7 +340,7 @@ impl Penalties {
             return 0.0;
         }
         if let Some(adjoint) = adjoint {
-            let e_bar = self.scale * EXTENT_WEIGHT * 2.0 * excess;
+            let e_bar = weight * 2.0 * excess;
             for (joint, own) in joint_extremes.iter().enumerate() {
                 let (x, y) = paths.path(joint);
                 let (ax, ay) = adjoint.joint_mut(joint);
@@ -362,7 +365,7 @@ impl Penalties {
                 }
             }
         }
-        self.scale * EXTENT_WEIGHT * excess * excess
+        weight * excess * excess
     }
 }
 

@@ -114,16 +114,12 @@ const FRONT_RETRIEVE: usize = 100;
 const POOR_FIT_CD: f64 = 0.1;
 /// Factor on the buildability penalties in stage 1 (stage 2 has them in full).
 ///
-/// Atlas mechanisms are random and mostly sprawl or pass near dead centres: their penalties
-/// start at 2 to 4000 against a fit of about 0.3 to 0.7 (the letter M). At full weight stage
-/// 1's ten iterations went to cutting the penalty, the fit got worse (Chamfer 0.41 -> 1.0 on
-/// the candidate that became the best solution), and the ranking that picks stage 2's
-/// candidates sorted by how buildable the raw atlas mechanism was. Which candidates got in
-/// then turned on small changes of the start: the start that gave M's best fit ranked 23rd
-/// with one seed and 55th with another. Stage 2 repairs large violations within its first
-/// round, so stage 1 now ranks mostly by fit. Measured over the alphabet's 24 letters other
-/// than K and X, seeds 0 to 4 (docs/RESULTS.md): 1 gave a mean CD of 0.0125 with a spread of
-/// 21 % between seeds, 0.1 gives 0.0111 and 17 %, 0.01 gives 0.0116 and 26 %.
+/// Raw atlas mechanisms start with penalties of 2 to 4000 against fits of 0.3 to 0.7: at
+/// full weight stage 1's ten iterations only cut the penalty (and worsened the fit), so its
+/// ranking, which picks stage 2's candidates, sorted them by how buildable they happened to
+/// be, and small changes of the start (the seed) reshuffled it. Stage 2 repairs large
+/// violations within its first round. On the alphabet, seeds 0 to 4: mean CD 0.0125 at 1,
+/// 0.0111 at 0.1, 0.0116 at 0.01 (docs/RESULTS.md).
 const STAGE1_PENALTY_SCALE: f64 = 0.1;
 
 /// Stage-2 candidates of the front's joint class `joints`: inversely proportional to the
@@ -1216,7 +1212,7 @@ fn rerank(
         )
         .flat_map_iter(|pair| pair.into_iter().flatten())
         .collect();
-    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    ranked.sort_by(by_key);
     let mut reserve = None;
     if let Some(limit) = options.max_extent {
         // Looking deeper than `count` lets compact candidates move up; looking at all of
@@ -1225,7 +1221,7 @@ fn rerank(
         let rest = ranked.split_off(ranked.len().min(3 * count));
         let weighed = extent_weighed(ranked, limit, target, atlas, limits, cancel);
         ranked = weighed.clone();
-        ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        ranked.sort_by(by_key);
         reserve = Some(Reserve {
             weighed,
             rest,
@@ -1235,6 +1231,11 @@ fn rerank(
     }
     let ranked = best_registrations(ranked, count, &[], target, atlas, options);
     (ranked, reserve)
+}
+
+/// Lowest key first, ties by atlas index (the order of every re-ranked list).
+fn by_key(a: &Ranked, b: &Ranked) -> std::cmp::Ordering {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
 }
 
 /// Each registration's key weighed by how far its mechanism's motion overshoots the extent
@@ -1276,9 +1277,8 @@ fn extent_weighed(
 
 /// The registrations the re-ranking's first list passed over, kept for the rescue: when no
 /// candidate of that list passes the final check, or only poor fits do ([`POOR_FIT_CD`]),
-/// up to `count` others are ranked by the
-/// same extent-weighted key over every registration (not only the best fits), which
-/// favours compact ones. Weighing the rest waits until then.
+/// up to `count` others are ranked by the same extent-weighted key over every registration
+/// (not only the best fits), which favours compact ones. Weighing the rest waits until then.
 struct Reserve {
     /// The registrations the first list was chosen from, weighed.
     weighed: Vec<Ranked>,
@@ -1303,7 +1303,7 @@ impl Reserve {
         all.extend(extent_weighed(
             self.rest, self.limit, target, atlas, limits, cancel,
         ));
-        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        all.sort_by(by_key);
         best_registrations(all, self.count, taken, target, atlas, options)
     }
 }
@@ -1340,7 +1340,7 @@ fn best_registrations(
                 })
         })
         .collect();
-    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    ranked.sort_by(by_key);
     ranked
 }
 
