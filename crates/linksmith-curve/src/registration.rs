@@ -229,6 +229,9 @@ pub struct SubArcRegistration {
     pub start_fraction: f64,
     /// Length of the sub-arc as a fraction of the loop.
     pub length_fraction: f64,
+    /// The searched length (one of the options' fractions or of their refinements) that
+    /// won; [`Self::length_fraction`] is the sub-arc's length in whole loop samples.
+    pub searched_fraction: f64,
     /// Whether the sub-arc runs against the path's direction.
     pub reversed: bool,
     /// Mean squared distance after the fit in the *target's* units
@@ -285,7 +288,7 @@ pub fn register_sub_arc_with(
     } else {
         &[false]
     };
-    let (k, s, reversed) = search_lengths(m, options, |k| {
+    let (k, s, reversed, searched_fraction) = search_lengths(m, options, |k| {
         let (residual, s, reversed, _) = score_windows_similarity(engine, target, path, k, mirrors);
         (residual, s, reversed)
     });
@@ -303,6 +306,7 @@ pub fn register_sub_arc_with(
         registration,
         start_fraction: start_index as f64 / k as f64,
         length_fraction: (m - 1) as f64 / k as f64,
+        searched_fraction,
         reversed,
         points,
     })
@@ -515,6 +519,35 @@ mod tests {
         // Without mirroring the best fit is worse.
         let plain = register_sub_arc(&target, &path, &SubArcOptions::default(), false).unwrap();
         assert!(plain.residual > 100.0 * found.residual.max(1e-9));
+    }
+
+    #[test]
+    fn a_grid_search_refined_later_finds_what_one_search_finds() {
+        // The re-ranking refines only the candidates still in contention: the grid alone,
+        // then `refined_around` its choice, must give the very registration of one search.
+        let path = resample(&shape(), 300, true);
+        let grid = SubArcOptions {
+            length_fractions: (0..=9).map(|k| 0.25 + k as f64 * 0.75 / 9.0).collect(),
+            refinements: 1,
+        };
+        let coarse_grid = SubArcOptions {
+            refinements: 0,
+            ..grid.clone()
+        };
+        let mut refinement_helped = 0;
+        for (from, to) in [(0.1, 0.42), (0.3, 0.75), (0.55, 0.9), (0.0, 0.97)] {
+            let arc = crate::preprocess::partial(&path, from, to, true).unwrap();
+            let target = resample(&arc, 100, false);
+            let once = register_sub_arc(&target, &path, &grid, true).unwrap();
+            let coarse = register_sub_arc(&target, &path, &coarse_grid, true).unwrap();
+            assert!(coarse.residual >= once.residual);
+            refinement_helped += usize::from(coarse.residual > once.residual);
+            let refined = grid.refined_around(coarse.searched_fraction);
+            assert_eq!(refined.refinements, 0);
+            let later = register_sub_arc(&target, &path, &refined, true).unwrap();
+            assert_eq!(later, once, "arc {from}..{to}");
+        }
+        assert!(refinement_helped >= 2, "the arcs must need the refinement");
     }
 
     #[test]

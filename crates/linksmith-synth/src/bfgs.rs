@@ -142,51 +142,37 @@ pub fn run(
         if first {
             identity(&mut state.inverse_hessian, m, options.initial_step / g_max);
         }
-        mat_vec(&state.inverse_hessian, &state.gradient, &mut direction, m);
-        direction.iter_mut().for_each(|d| *d = -*d);
-        let mut slope = dot(&state.gradient, &direction);
-        if slope >= 0.0 {
-            // Not a descent direction (curvature information went bad): restart from a
-            // scaled steepest-descent step.
+        // A failed line search along a direction built from curvature retries once from a
+        // scaled steepest-descent step: curvature gathered where a steep penalty dominated
+        // misleads elsewhere, and stopping there left a third of stage 2's candidates on the
+        // alphabet's strokes stalled in its first round (an eighth of the hardest letters'
+        // error, docs/RESULTS.md).
+        let mut fresh = first;
+        let accepted = loop {
+            let mut slope = descent_direction(state, &mut direction, m);
+            if slope >= 0.0 && !fresh {
+                // Not a descent direction (curvature information went bad).
+                identity(&mut state.inverse_hessian, m, options.initial_step / g_max);
+                fresh = true;
+                slope = descent_direction(state, &mut direction, m);
+            }
+            let accepted = line_search(
+                problem,
+                state,
+                &direction,
+                slope,
+                options,
+                scratch,
+                (&mut trial, &mut trial_gradient),
+                (&mut best_trial, &mut best_trial_gradient),
+            );
+            if accepted.is_some() || fresh {
+                break accepted;
+            }
             identity(&mut state.inverse_hessian, m, options.initial_step / g_max);
-            mat_vec(&state.inverse_hessian, &state.gradient, &mut direction, m);
-            direction.iter_mut().for_each(|d| *d = -*d);
-            slope = dot(&state.gradient, &direction);
-        }
-
-        // Backtracking with expansion: halve on failure (or lock), double while the
-        // curvature condition says the step is too short.
-        let mut alpha = 1.0;
-        let mut accepted: Option<(f64, f64)> = None;
-        let mut expansions = 0;
-        for _ in 0..options.max_line_search {
-            for k in 0..m {
-                trial[k] = state.x[k] + alpha * direction[k];
-            }
-            state.evaluations += 1;
-            let value = problem.evaluate(&trial, Some(&mut trial_gradient), scratch);
-            match value {
-                Some(f) if f <= state.value + options.c1 * alpha * slope => {
-                    best_trial.copy_from_slice(&trial);
-                    best_trial_gradient.copy_from_slice(&trial_gradient);
-                    accepted = Some((f, alpha));
-                    let new_slope = dot(&trial_gradient, &direction);
-                    if new_slope < options.c2 * slope && expansions < 4 {
-                        expansions += 1;
-                        alpha *= 2.0;
-                        continue;
-                    }
-                    break;
-                }
-                _ => {
-                    if accepted.is_some() {
-                        break;
-                    }
-                    alpha *= 0.5;
-                }
-            }
-        }
-        let Some((value, _)) = accepted else {
+            fresh = true;
+        };
+        let Some(value) = accepted else {
             state.status = Status::Stalled;
             break;
         };
@@ -216,6 +202,60 @@ pub fn run(
         state.value = value;
         state.history.push(value);
     }
+}
+
+/// `direction = -H g`; returns the slope `g . direction`.
+fn descent_direction(state: &State, direction: &mut [f64], m: usize) -> f64 {
+    mat_vec(&state.inverse_hessian, &state.gradient, direction, m);
+    direction.iter_mut().for_each(|d| *d = -*d);
+    dot(&state.gradient, direction)
+}
+
+/// Backtracking with expansion along `direction` from `state.x`: halve on failure (or lock),
+/// double while the curvature condition says the step is too short. The accepted point and
+/// its gradient are left in `best`; returns its value, `None` when no step decreased the
+/// objective enough.
+#[allow(clippy::too_many_arguments)]
+fn line_search(
+    problem: &Problem<'_>,
+    state: &mut State,
+    direction: &[f64],
+    slope: f64,
+    options: &BfgsOptions,
+    scratch: &mut Scratch,
+    (trial, trial_gradient): (&mut [f64], &mut [f64]),
+    (best_trial, best_trial_gradient): (&mut [f64], &mut [f64]),
+) -> Option<f64> {
+    let mut alpha = 1.0;
+    let mut accepted = None;
+    let mut expansions = 0;
+    for _ in 0..options.max_line_search {
+        for ((t, x), d) in trial.iter_mut().zip(&state.x).zip(direction) {
+            *t = x + alpha * d;
+        }
+        state.evaluations += 1;
+        match problem.evaluate(trial, Some(trial_gradient), scratch) {
+            Some(f) if f <= state.value + options.c1 * alpha * slope => {
+                best_trial.copy_from_slice(trial);
+                best_trial_gradient.copy_from_slice(trial_gradient);
+                accepted = Some(f);
+                let new_slope = dot(trial_gradient, direction);
+                if new_slope < options.c2 * slope && expansions < 4 {
+                    expansions += 1;
+                    alpha *= 2.0;
+                    continue;
+                }
+                break;
+            }
+            _ => {
+                if accepted.is_some() {
+                    break;
+                }
+                alpha *= 0.5;
+            }
+        }
+    }
+    accepted
 }
 
 fn identity(h: &mut Vec<f64>, m: usize, scale: f64) {
@@ -249,6 +289,95 @@ fn bfgs_update(h: &mut [f64], s: &[f64], y: &[f64], ys: f64, m: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::objective::ObjectiveOptions;
+    use linksmith_kin::random::{RandomOptions, random_mechanism};
+    use linksmith_kin::{CrankAngles, Linkage, Trajectories, simulate};
+    use rand::SeedableRng;
+
+    #[test]
+    fn a_failed_line_search_retries_from_steepest_descent() {
+        // Regression: a line search along a direction from misleading curvature (gathered
+        // where a steep penalty dominated) failed and stopped the candidate for good; on
+        // the alphabet's strokes a third of stage 2's candidates stalled so in its first
+        // round. Here the curvature is poisoned on purpose: an inverse Hessian 1e9 times too
+        // large puts every trial of the line search far out.
+        let mechanism = (0..)
+            .map(|seed| {
+                random_mechanism(
+                    &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+                    RandomOptions {
+                        joints: 7,
+                        margin: 0.05,
+                        ..Default::default()
+                    },
+                )
+            })
+            .find(|m| {
+                let mut paths = Trajectories::default();
+                let angles = CrankAngles::linspace(0.0, std::f64::consts::TAU, 120);
+                simulate(&Linkage::new(m), m.positions(), &angles, &mut paths).is_full()
+            })
+            .unwrap();
+        let linkage = Linkage::new(&mechanism);
+        let mut paths = Trajectories::default();
+        simulate(
+            &linkage,
+            mechanism.positions(),
+            &CrankAngles::linspace(0.0, std::f64::consts::TAU, 64),
+            &mut paths,
+        );
+        // The mechanism's own path, moved: a fit with room to improve.
+        let target: Vec<[f64; 2]> = paths.points(mechanism.target())[..63]
+            .iter()
+            .map(|p| [1.1 * p[0] + 0.05, 0.9 * p[1]])
+            .collect();
+        let dense = linksmith_curve::resample(
+            &target,
+            crate::objective::OD_OVERSAMPLING * target.len(),
+            true,
+        );
+        let problem = Problem::new(
+            &linkage,
+            &dense,
+            true,
+            ObjectiveOptions {
+                steps: 120,
+                od_weight: 0.25,
+                chamfer_smoothing: 0.01,
+            },
+        );
+        let options = BfgsOptions::default();
+        let mut scratch = Scratch::new(target.len());
+        let x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
+        let mut state = State::new(x);
+        run(&problem, &mut state, 3, &options, &mut scratch, None);
+        assert_eq!(state.status, Status::Running);
+        state.inverse_hessian.iter_mut().for_each(|h| *h *= 1e9);
+        let before = state.value;
+        let m = problem.dimension();
+        let mut direction = vec![0.0; m];
+        let slope = descent_direction(&state, &mut direction, m);
+        let (mut t, mut tg, mut b, mut bg) =
+            (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        let mut probe = state.clone();
+        assert!(
+            line_search(
+                &problem,
+                &mut probe,
+                &direction,
+                slope,
+                &options,
+                &mut scratch,
+                (&mut t, &mut tg),
+                (&mut b, &mut bg),
+            )
+            .is_none(),
+            "the poisoned direction must fail its line search"
+        );
+        run(&problem, &mut state, 1, &options, &mut scratch, None);
+        assert_eq!(state.status, Status::Running);
+        assert!(state.value < before, "{} -> {}", before, state.value);
+    }
 
     #[test]
     fn update_satisfies_the_secant_equation() {

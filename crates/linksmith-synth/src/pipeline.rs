@@ -174,7 +174,7 @@ impl SynthesisOptions {
         ),
         (
             "fast",
-            "about a second: 6 of 1000 retrieved candidates refined 800 iterations at 180 crank samples (the best 4 to the end), for drawing and previews",
+            "about a second: 6 of 1000 retrieved candidates refined 1000 iterations at 180 crank samples (the best 4 to the end), for drawing and previews",
         ),
         (
             "thorough",
@@ -198,18 +198,18 @@ impl SynthesisOptions {
     }
 
     /// About a second per curve on two cores: 1000 retrieved, 60 re-ranked, the best 6 of
-    /// stage 1 refined 800 iterations at 180 crank samples, the best 4 of them to the end.
+    /// stage 1 refined 1000 iterations at 180 crank samples, the best 4 of them to the end.
     /// Iterations pay more than crank samples or candidates here: against 500 iterations at
     /// 300 samples for all 6 (the same second) the error on the alphabet's strokes fell
     /// about threefold. The wider retrieval steadies the retracing strokes W and Y (CD 0.04
-    /// to 0.26 and 0.02 to 0.39 over five seeds with 600 retrieved); it costs about 0.1 s of
-    /// re-ranking, paid by 200 fewer iterations (docs/RESULTS.md).
+    /// to 0.26 and 0.02 to 0.39 over five seeds with 600 retrieved); its re-ranking's cost
+    /// is paid by refining only the sub-arcs still in contention (docs/RESULTS.md).
     pub fn fast() -> Self {
         Self {
             retrieve: 1000,
             rerank: 60,
             keep: 6,
-            stage2_iterations: 800,
+            stage2_iterations: 1000,
             stage2_steps: 180,
             finalists: Some(4),
             ..Self::default()
@@ -1144,7 +1144,34 @@ fn rerank(
         length_fractions: (0..=9).map(|k| 0.25 + k as f64 * 0.75 / 9.0).collect(),
         refinements: 1,
     };
-    let mut ranked: Vec<Ranked> = retrieved
+    // The length grid first for every candidate, its refinement round (the other half of the
+    // search) only for those that can still make the list: within SUB_ARC_REFINE_MARGIN of
+    // its cut-off. A refinement can lower a residual several-fold, so a few candidates
+    // further out are missed (measured: docs/RESULTS.md); the reserve keeps the grid's
+    // residuals of those not refined.
+    let coarse_options = linksmith_curve::SubArcOptions {
+        refinements: 0,
+        ..sub_arc_options.clone()
+    };
+    let to_ranked = |found: linksmith_curve::SubArcRegistration, atlas_index: usize| -> Ranked {
+        let to_traced = target
+            .registration_to_working
+            .then(&found.registration.transform());
+        let registration = linksmith_curve::Registration {
+            translation: to_traced.translation,
+            scale: to_traced.scale,
+            angle: to_traced.angle,
+            mirrored: to_traced.mirrored,
+            shift: 0,
+            reversed: found.reversed,
+            residual: found.residual,
+        };
+        (found.residual, atlas_index, registration)
+    };
+    // Per candidate: the sub-arc registration of a stroke (with the loop it was found on and
+    // the grid's length), and the whole-loop one.
+    #[allow(clippy::type_complexity)]
+    let first: Vec<(Option<(Ranked, Vec<[f64; 2]>, f64)>, Option<Ranked>)> = retrieved
         .par_iter()
         // One FFT engine and registration plan per thread: planning computes every twiddle
         // factor, which for a fresh plan per candidate cost more than the transforms.
@@ -1155,11 +1182,11 @@ fn rerank(
                     OrderedDistancePlan::new(target.registration_query.len()).ok(),
                 )
             },
-            |(engine, plan), candidate| -> [Option<Ranked>; 2] {
+            |(engine, plan), candidate| {
                 // Registering thousands of candidates takes seconds on a busy machine: a
                 // cancelled run skips the rest (the caller then reports the cancellation).
                 if cancel.load(Ordering::Relaxed) {
-                    return [None, None];
+                    return (None, None);
                 }
                 // Once per candidate: a compact atlas recomputes it by simulation.
                 let stored = atlas.curve(candidate.atlas_index);
@@ -1169,23 +1196,12 @@ fn rerank(
                         engine,
                         stroke,
                         &curve,
-                        &sub_arc_options,
+                        &coarse_options,
                         options.allow_mirror,
                     )
                     .ok()?;
-                    let to_traced = target
-                        .registration_to_working
-                        .then(&found.registration.transform());
-                    let registration = linksmith_curve::Registration {
-                        translation: to_traced.translation,
-                        scale: to_traced.scale,
-                        angle: to_traced.angle,
-                        mirrored: to_traced.mirrored,
-                        shift: 0,
-                        reversed: found.reversed,
-                        residual: found.residual,
-                    };
-                    Some((found.residual, candidate.atlas_index, registration))
+                    let searched = found.searched_fraction;
+                    Some((to_ranked(found, candidate.atlas_index), curve, searched))
                 });
                 let curve = curve_at(&stored, target.registration_query.len());
                 let whole_loop_options = RegistrationOptions {
@@ -1207,9 +1223,53 @@ fn rerank(
                     .map(|registration| {
                         (registration.residual, candidate.atlas_index, registration)
                     });
-                [sub_arc, whole_loop]
+                (sub_arc, whole_loop)
             },
         )
+        .collect();
+    // The list is cut at `depth` entries by residual (each candidate is there up to twice).
+    let depth = if options.max_extent.is_some() { 3 } else { 2 } * count;
+    let mut keys: Vec<f64> = first
+        .iter()
+        .flat_map(|(sub_arc, whole_loop)| {
+            [
+                sub_arc.as_ref().map(|s| s.0.0),
+                whole_loop.as_ref().map(|w| w.0),
+            ]
+        })
+        .flatten()
+        .collect();
+    let cutoff = if keys.len() > depth {
+        *keys.select_nth_unstable_by(depth, f64::total_cmp).1
+    } else {
+        f64::INFINITY
+    };
+    // Below the floor the extent weighs in: a residual that a refinement can bring under
+    // it is in contention whatever the cut-off (a straight stroke's cut-off is far below).
+    let floor = if options.max_extent.is_some() {
+        OPEN_RESIDUAL_FLOOR
+    } else {
+        0.0
+    };
+    let refine_below = cutoff.max(floor) * SUB_ARC_REFINE_MARGIN;
+    let mut ranked: Vec<Ranked> = first
+        .into_par_iter()
+        .map_init(FftEngine::new, |engine, (sub_arc, whole_loop)| {
+            let sub_arc = sub_arc.map(|(coarse, curve, searched)| match &stroke {
+                Some(stroke) if coarse.0 <= refine_below && !cancel.load(Ordering::Relaxed) => {
+                    linksmith_curve::register_sub_arc_with(
+                        engine,
+                        stroke,
+                        &curve,
+                        &sub_arc_options.refined_around(searched),
+                        options.allow_mirror,
+                    )
+                    .map_or(coarse, |found| to_ranked(found, coarse.1))
+                }
+                _ => coarse,
+            });
+            [sub_arc, whole_loop]
+        })
         .flat_map_iter(|pair| pair.into_iter().flatten())
         .collect();
     ranked.sort_by(by_key);
@@ -1347,6 +1407,11 @@ fn best_registrations(
 /// Points of an open stroke when it is registered onto sub-arcs of candidates' loops
 /// (fewer than the objective's: this only ranks and places candidates).
 const OPEN_RERANK_POINTS: usize = 100;
+/// A stroke's sub-arc registration gets its refinement round when its grid residual is
+/// within this factor of the re-ranked list's cut-off (or of [`OPEN_RESIDUAL_FLOOR`], below
+/// which the extent ranks). On the alphabet with `fast` over five seeds it refines about
+/// half of the candidates and changes one solution in 130 (docs/RESULTS.md).
+const SUB_ARC_REFINE_MARGIN: f64 = 2.0;
 
 /// Residual (mean squared distance, stroke of unit RMS radius) below which sub-arc fits of
 /// an open stroke count as equally good when the extent re-ranks them.

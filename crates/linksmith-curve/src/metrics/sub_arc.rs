@@ -35,6 +35,46 @@ impl Default for SubArcOptions {
     }
 }
 
+impl SubArcOptions {
+    /// The options that go on with this search from `fraction`, the length its grid chose
+    /// (a search run with `refinements: 0` reports it as
+    /// [`crate::SubArcRegistration::searched_fraction`]): `fraction` itself, then the first
+    /// refinement round's lengths around it, with the remaining rounds. Searching the grid
+    /// without refinements and then these finds the same sub-arc as one search with them,
+    /// so a caller can refine only the paths still in contention.
+    pub fn refined_around(&self, fraction: f64) -> Self {
+        let spacing = self.first_refinement_spacing();
+        let mut length_fractions = vec![fraction];
+        length_fractions.extend(refinement_round(fraction, spacing));
+        Self {
+            length_fractions,
+            refinements: self.refinements.saturating_sub(1),
+        }
+    }
+
+    /// The spacing of the first refinement round: a fifth of the grid's smallest gap (of
+    /// 0.05 for a grid of one length).
+    fn first_refinement_spacing(&self) -> f64 {
+        let mut sorted = self.length_fractions.clone();
+        sorted.sort_by(f64::total_cmp);
+        let gap = sorted
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|&d| d > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        (if gap.is_finite() { gap } else { 0.05 }) / 5.0
+    }
+}
+
+/// One refinement round: the 10 lengths at `spacing` steps on either side of `centre` that
+/// lie in `[MIN_LENGTH_FRACTION, 1]`.
+fn refinement_round(centre: f64, spacing: f64) -> impl Iterator<Item = f64> {
+    (-5i32..=5)
+        .filter(|&step| step != 0)
+        .map(move |step| centre + step as f64 * spacing)
+        .filter(|f| (MIN_LENGTH_FRACTION..=1.0).contains(f))
+}
+
 /// The sub-arc of a closed path that best matches an open target; see [`best_sub_arc`].
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SubArcMatch {
@@ -168,7 +208,7 @@ pub fn best_sub_arc_with(
     let m = target.len();
     check_sub_arc_inputs(m, path.len(), options)?;
     let centre = crate::preprocess::centroid(target);
-    let (k, s, reversed) = search_lengths(m, options, |k| {
+    let (k, s, reversed, _) = search_lengths(m, options, |k| {
         score_windows(engine, target, centre, path, k)
     });
     let (points, start_index) = loop_window(path, k, s, reversed, m);
@@ -222,12 +262,13 @@ pub(crate) fn check_sub_arc_inputs(
 /// every length of the grid, then [`SubArcOptions::refinements`] rounds of 10 lengths around
 /// the best at a fifth of the previous spacing. `score(k)` gives the best window
 /// `(score, start, reversed)` of the loop resampled to `k` points (lower is better); the
-/// result is the winning `(k, start, reversed)`.
+/// result is the winning `(k, start, reversed, fraction)`, `fraction` the searched length
+/// that gave `k`.
 pub(crate) fn search_lengths(
     m: usize,
     options: &SubArcOptions,
     mut score: impl FnMut(usize) -> (f64, usize, bool),
-) -> (usize, usize, bool) {
+) -> (usize, usize, bool, f64) {
     let loop_points = |f: f64| (((m - 1) as f64 / f).round() as usize).max(m);
     // (score, fraction, K, start, reversed)
     let mut best = (f64::INFINITY, 1.0, m, 0usize, false);
@@ -244,27 +285,14 @@ pub(crate) fn search_lengths(
     for &f in &options.length_fractions {
         consider(f, &mut best);
     }
-    let mut sorted = options.length_fractions.clone();
-    sorted.sort_by(f64::total_cmp);
-    let mut spacing = sorted
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|&d| d > 0.0)
-        .fold(f64::INFINITY, f64::min);
-    if !spacing.is_finite() {
-        spacing = 0.05;
-    }
+    let mut spacing = options.first_refinement_spacing();
     for _ in 0..options.refinements {
-        spacing /= 5.0;
-        let centre_fraction = best.1;
-        for step in -5i32..=5 {
-            let f = centre_fraction + step as f64 * spacing;
-            if (MIN_LENGTH_FRACTION..=1.0).contains(&f) && step != 0 {
-                consider(f, &mut best);
-            }
+        for f in refinement_round(best.1, spacing) {
+            consider(f, &mut best);
         }
+        spacing /= 5.0;
     }
-    (best.2, best.3, best.4)
+    (best.2, best.3, best.4, best.1)
 }
 
 /// Best window for one loop resolution `k` when the target may be moved by any similarity
