@@ -151,12 +151,14 @@ impl Job {
         let Ok(mut value) = serde_json::to_value(event) else {
             return;
         };
-        value["t"] = json!(self.seconds());
         {
             let mut state = lock(&self.state);
             if state.events.len() >= MAX_EVENTS && matches!(event, Progress::Advance(_)) {
                 return;
             }
+            // Stamped under the lock: the pipeline reports from several threads at once, and
+            // a stamp taken before waiting for the lock could land after a later one.
+            value["t"] = json!(self.seconds());
             state.events.push(value.to_string().into());
         }
         self.notify();
@@ -580,5 +582,43 @@ pub(crate) async fn janitor(jobs: Arc<Jobs>) {
     loop {
         tick.tick().await;
         jobs.sweep(Instant::now());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn events_from_many_threads_keep_their_times_in_order() {
+        // Regression: the API test saw `t` go 1.638, 1.633 on a busy machine (progress from
+        // the pipeline's parallel check, stamped before the lock).
+        let body = serde_json::json!({"points": [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0],
+            [-0.5, 0.5], [0.2, -0.4]]});
+        let request =
+            crate::request::parse_job(body.to_string().as_bytes(), &crate::Preset::library())
+                .unwrap();
+        let job = Job::new("j".into(), request);
+        std::thread::scope(|scope| {
+            for _ in 0..4 {
+                scope.spawn(|| {
+                    for _ in 0..20_000 {
+                        job.push_progress(&Progress::Advance(1));
+                    }
+                });
+            }
+        });
+        let state = lock(&job.state);
+        let times: Vec<f64> = state
+            .events
+            .iter()
+            .map(|e| {
+                serde_json::from_str::<serde_json::Value>(e).unwrap()["t"]
+                    .as_f64()
+                    .unwrap()
+            })
+            .collect();
+        assert!(times.len() > 1000);
+        assert!(times.windows(2).all(|w| w[0] <= w[1]));
     }
 }
