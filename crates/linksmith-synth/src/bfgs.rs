@@ -145,7 +145,7 @@ pub fn run(
         // A failed line search along a direction built from curvature retries once from a
         // scaled steepest-descent step: curvature gathered where a steep penalty dominated
         // misleads elsewhere, and stopping there left a third of stage 2's candidates on the
-        // alphabet's strokes stalled in its first round (an eighth of the hardest letters'
+        // alphabet's strokes stalled in its first round (9 % of the hardest letters'
         // error, docs/RESULTS.md).
         let mut fresh = first;
         let accepted = loop {

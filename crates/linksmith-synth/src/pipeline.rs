@@ -1410,7 +1410,7 @@ const OPEN_RERANK_POINTS: usize = 100;
 /// A stroke's sub-arc registration gets its refinement round when its grid residual is
 /// within this factor of the re-ranked list's cut-off (or of [`OPEN_RESIDUAL_FLOOR`], below
 /// which the extent ranks). On the alphabet with `fast` over five seeds it refines about
-/// half of the candidates and changes one solution in 130 (docs/RESULTS.md).
+/// half of the candidates and changes 2 solutions of 130 (docs/RESULTS.md).
 const SUB_ARC_REFINE_MARGIN: f64 = 2.0;
 
 /// Residual (mean squared distance, stroke of unit RMS radius) below which sub-arc fits of
