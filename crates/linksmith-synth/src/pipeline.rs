@@ -1168,10 +1168,8 @@ fn rerank(
         };
         (found.residual, atlas_index, registration)
     };
-    // Per candidate: the sub-arc registration of a stroke (with the loop it was found on and
-    // the grid's length), and the whole-loop one.
-    #[allow(clippy::type_complexity)]
-    let first: Vec<(Option<(Ranked, Vec<[f64; 2]>, f64)>, Option<Ranked>)> = retrieved
+    // Per candidate: the grid's sub-arc registration of a stroke, and the whole-loop one.
+    let first: Vec<(Option<GridSubArc>, Option<Ranked>)> = retrieved
         .par_iter()
         // One FFT engine and registration plan per thread: planning computes every twiddle
         // factor, which for a fresh plan per candidate cost more than the transforms.
@@ -1200,8 +1198,11 @@ fn rerank(
                         options.allow_mirror,
                     )
                     .ok()?;
-                    let searched = found.searched_fraction;
-                    Some((to_ranked(found, candidate.atlas_index), curve, searched))
+                    Some(GridSubArc {
+                        searched_fraction: found.searched_fraction,
+                        ranked: to_ranked(found, candidate.atlas_index),
+                        curve,
+                    })
                 });
                 let curve = curve_at(&stored, target.registration_query.len());
                 let whole_loop_options = RegistrationOptions {
@@ -1228,12 +1229,16 @@ fn rerank(
         )
         .collect();
     // The list is cut at `depth` entries by residual (each candidate is there up to twice).
-    let depth = if options.max_extent.is_some() { 3 } else { 2 } * count;
+    let depth = if options.max_extent.is_some() {
+        EXTENT_WEIGHED_DEPTH
+    } else {
+        2
+    } * count;
     let mut keys: Vec<f64> = first
         .iter()
         .flat_map(|(sub_arc, whole_loop)| {
             [
-                sub_arc.as_ref().map(|s| s.0.0),
+                sub_arc.as_ref().map(|s| s.ranked.0),
                 whole_loop.as_ref().map(|w| w.0),
             ]
         })
@@ -1255,18 +1260,20 @@ fn rerank(
     let mut ranked: Vec<Ranked> = first
         .into_par_iter()
         .map_init(FftEngine::new, |engine, (sub_arc, whole_loop)| {
-            let sub_arc = sub_arc.map(|(coarse, curve, searched)| match &stroke {
-                Some(stroke) if coarse.0 <= refine_below && !cancel.load(Ordering::Relaxed) => {
+            let sub_arc = sub_arc.map(|grid| match &stroke {
+                Some(stroke)
+                    if grid.ranked.0 <= refine_below && !cancel.load(Ordering::Relaxed) =>
+                {
                     linksmith_curve::register_sub_arc_with(
                         engine,
                         stroke,
-                        &curve,
-                        &sub_arc_options.refined_around(searched),
+                        &grid.curve,
+                        &sub_arc_options.refined_around(grid.searched_fraction),
                         options.allow_mirror,
                     )
-                    .map_or(coarse, |found| to_ranked(found, coarse.1))
+                    .map_or(grid.ranked, |found| to_ranked(found, grid.ranked.1))
                 }
-                _ => coarse,
+                _ => grid.ranked,
             });
             [sub_arc, whole_loop]
         })
@@ -1278,7 +1285,7 @@ fn rerank(
         // Looking deeper than `count` lets compact candidates move up; looking at all of
         // them would trade the best fits for compact poor ones. The rest wait, unweighed, in
         // the reserve.
-        let rest = ranked.split_off(ranked.len().min(3 * count));
+        let rest = ranked.split_off(ranked.len().min(EXTENT_WEIGHED_DEPTH * count));
         let weighed = extent_weighed(ranked, limit, target, atlas, limits, cancel);
         ranked = weighed.clone();
         ranked.sort_by(by_key);
@@ -1291,6 +1298,18 @@ fn rerank(
     }
     let ranked = best_registrations(ranked, count, &[], target, atlas, options);
     (ranked, reserve)
+}
+
+/// How deep, in multiples of the list's length, the re-ranking weighs registrations by
+/// extent (the rest wait in the reserve).
+const EXTENT_WEIGHED_DEPTH: usize = 3;
+
+/// A stroke's sub-arc registration from the length grid alone, with what its refinement
+/// round needs: the candidate's loop and the grid's winning length.
+struct GridSubArc {
+    ranked: Ranked,
+    curve: Vec<[f64; 2]>,
+    searched_fraction: f64,
 }
 
 /// Lowest key first, ties by atlas index (the order of every re-ranked list).

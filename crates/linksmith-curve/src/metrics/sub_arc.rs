@@ -40,8 +40,9 @@ impl SubArcOptions {
     /// (a search run with `refinements: 0` reports it as
     /// [`crate::SubArcRegistration::searched_fraction`]): `fraction` itself, then the first
     /// refinement round's lengths around it, with the remaining rounds. Searching the grid
-    /// without refinements and then these finds the same sub-arc as one search with them,
-    /// so a caller can refine only the paths still in contention.
+    /// without refinements and then these finds the same sub-arc as one search with one
+    /// refinement round (later rounds take their spacing from these lengths: the same up to
+    /// rounding), so a caller can refine only the paths still in contention.
     pub fn refined_around(&self, fraction: f64) -> Self {
         let spacing = self.first_refinement_spacing();
         let mut length_fractions = vec![fraction];
