@@ -25,7 +25,7 @@ pub struct Knobs {
     /// runs the suite once per limit.
     #[arg(help_heading = "Constraints", long, action = clap::ArgAction::Append)]
     pub max_joints: Vec<usize>,
-    /// Candidates taken from retrieval [default: 1500; fast 600; thorough 4000].
+    /// Candidates taken from retrieval [default: 1500; fast 1000; thorough 4000].
     #[arg(help_heading = "Effort", long)]
     pub retrieve: Option<usize>,
     /// Candidates kept after re-ranking; all get stage-1 refinement [default: 300; fast 60;
@@ -41,7 +41,7 @@ pub struct Knobs {
     /// Candidates kept for stage 2 [default: 30; fast 6; thorough 150].
     #[arg(help_heading = "Effort", long)]
     pub keep: Option<usize>,
-    /// BFGS iterations in stage 2 [default: 1000; fast 1000; thorough 2000; reference 150].
+    /// BFGS iterations in stage 2 [default: 1500; fast 1000; thorough 2500; reference 150].
     #[arg(help_heading = "Effort", long)]
     pub stage2_iterations: Option<usize>,
     /// Crank samples in stage 2; the final check always uses 2000 [default: 1000; fast 180;
@@ -52,6 +52,11 @@ pub struct Knobs {
     /// twice the solutions asked for; fast 4].
     #[arg(help_heading = "Effort", long)]
     pub finalists: Option<usize>,
+    /// Shares of the stage-2 iterations in the first two rounds of successive halving
+    /// (every candidate, then the best half; the best quarter gets the rest), `A,B`
+    /// [default and thorough: 0.133,0.2 (200 and 300 of 1500); fast and reference: 0.2,0.3].
+    #[arg(help_heading = "Effort", long, value_name = "A,B", value_parser = parse_shares)]
+    pub stage2_round_shares: Option<[f64; 2]>,
     /// Weight of the ordered distance in the objective [default: 5; reference 0.25].
     #[arg(help_heading = "Effort", long)]
     pub od_weight: Option<f64>,
@@ -124,6 +129,17 @@ pub struct Knobs {
     pub time_limit: Option<f64>,
 }
 
+/// `a,b` as two numbers (their range is checked with the other options).
+fn parse_shares(text: &str) -> Result<[f64; 2], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("expected two numbers a,b, got {text:?} ({e})"))?;
+    <[f64; 2]>::try_from(values)
+        .map_err(|v| format!("expected two numbers a,b, got {} in {text:?}", v.len()))
+}
+
 /// `x0,y0,x1,y1` as four numbers.
 fn parse_box(text: &str) -> Result<[f64; 4], String> {
     let values: Vec<f64> = text
@@ -172,6 +188,7 @@ impl Knobs {
             stage2_iterations: self.stage2_iterations.unwrap_or(base.stage2_iterations),
             stage2_steps: self.stage2_steps.unwrap_or(base.stage2_steps),
             finalists: self.finalists.or(base.finalists),
+            stage2_round_shares: self.stage2_round_shares.unwrap_or(base.stage2_round_shares),
             max_joints: self.max_joints.first().copied(),
             allow_mirror: !self.no_mirror,
             od_weight: self.od_weight.unwrap_or(base.od_weight),

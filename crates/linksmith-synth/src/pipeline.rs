@@ -24,8 +24,8 @@ use crate::target::Target;
 ///
 /// Defaults: the reference's retrieval and stage-1 settings (1500 retrieved, 300 re-ranked,
 /// 10 iterations at a coarse 200 crank samples), then a much deeper stage 2 than the
-/// reference (30 candidates x 1000 iterations at 1000 samples instead of 30 x 150 at 2000)
-/// with a heavier ordered-distance weight and a smoothed Chamfer term. Depth pays more than
+/// reference (30 candidates at 1000 samples, the best 10 of them 1500 iterations, instead of
+/// 30 x 150 at 2000) with a heavier ordered-distance weight and a smoothed Chamfer term. Depth pays more than
 /// breadth here: against 60 x 500 at 2000 samples (the previous default) it lowers the
 /// error on both benchmark suites in 40 % of the time (docs/RESULTS.md).
 /// [`SynthesisOptions::reference`] gives the reference's own schedule and weights.
@@ -50,6 +50,10 @@ pub struct SynthesisOptions {
     /// checked and returned if they pass.
     #[serde(default)]
     pub finalists: Option<usize>,
+    /// Shares of stage 2's iterations in the first two rounds of its successive halving
+    /// (every candidate, then the best half); the best quarter gets the rest.
+    #[serde(default = "default_round_shares")]
+    pub stage2_round_shares: [f64; 2],
     /// Distinct solutions returned.
     pub solutions: usize,
     /// Only mechanisms with at most this many joints.
@@ -122,6 +126,15 @@ const POOR_FIT_CD: f64 = 0.1;
 /// 0.0111 at 0.1, 0.0116 at 0.01 (docs/RESULTS.md).
 const STAGE1_PENALTY_SCALE: f64 = 0.1;
 
+/// The default's successive halving in stage 2: 200, 300 and 1000 of its 1500 iterations.
+/// Most of the budget goes to the finalists, because they are far from converged at the
+/// end: on the alphabet's hardest strokes the best candidate's objective still fell by a
+/// fifth over the last hundred of 1000 iterations, and 200 / 300 / 1000 iterations beat
+/// 200 / 300 / 500 by a third in mean CD over five seeds (docs/RESULTS.md).
+fn default_round_shares() -> [f64; 2] {
+    [2.0 / 15.0, 3.0 / 15.0]
+}
+
 /// Stage-2 candidates of the front's joint class `joints`: inversely proportional to the
 /// joint count (a five-joint candidate costs about a quarter of a twenty-joint one, and small
 /// mechanisms have fewer ways to fit), 12 for four-bars down to 3 for twenty joints.
@@ -142,9 +155,10 @@ impl Default for SynthesisOptions {
             stage1_iterations: 10,
             stage1_steps: 200,
             keep: 30,
-            stage2_iterations: 1000,
+            stage2_iterations: 1500,
             stage2_steps: 1000,
             finalists: None,
+            stage2_round_shares: default_round_shares(),
             solutions: 5,
             max_joints: None,
             allow_mirror: true,
@@ -170,7 +184,7 @@ impl SynthesisOptions {
     pub const PRESETS: [(&'static str, &'static str); 4] = [
         (
             "default",
-            "about 5 s on two cores: 30 candidates refined 1000 iterations",
+            "about 5 s on two cores: 30 candidates refined, the best 10 of them 1500 iterations",
         ),
         (
             "fast",
@@ -178,7 +192,7 @@ impl SynthesisOptions {
         ),
         (
             "thorough",
-            "about half a minute: a wider retrieval, 150 candidates refined 2000 iterations",
+            "about half a minute: a wider retrieval, 150 candidates refined, the best 38 of them 2500 iterations",
         ),
         (
             "reference",
@@ -212,18 +226,24 @@ impl SynthesisOptions {
             stage2_iterations: 1000,
             stage2_steps: 180,
             finalists: Some(4),
+            // With 4 of the 6 refined to the end, moving iterations from the first rounds to
+            // the last made the alphabet's strokes worse (mean CD 0.0151 -> 0.0166 over five
+            // seeds, docs/RESULTS.md).
+            stage2_round_shares: [0.2, 0.3],
             ..Self::default()
         }
     }
 
     /// About half a minute per curve on two cores: 4000 retrieved, 600 re-ranked, the best
-    /// 150 of stage 1 refined 2000 iterations.
+    /// 150 of stage 1 refined by the default's successive halving over 2500 iterations (333,
+    /// 500, 1667; against 400, 600, 1000 of 2000 the alphabet's six hardest strokes went
+    /// from mean CD 0.0087 to 0.0067 in about the same time).
     pub fn thorough() -> Self {
         Self {
             retrieve: 4000,
             rerank: 600,
             keep: 150,
-            stage2_iterations: 2000,
+            stage2_iterations: 2500,
             ..Self::default()
         }
     }
@@ -235,6 +255,7 @@ impl SynthesisOptions {
             keep: 30,
             stage2_iterations: 150,
             stage2_steps: 2000,
+            stage2_round_shares: [0.2, 0.3],
             od_weight: 0.25,
             chamfer_smoothing: 0.0,
             ..Self::default()
@@ -254,6 +275,15 @@ impl SynthesisOptions {
             if value == 0 {
                 return bad(name, format!("{name} must be at least 1"));
             }
+        }
+        let [first, second] = self.stage2_round_shares;
+        if !(first > 0.0 && second > 0.0 && first + second < 1.0) {
+            return bad(
+                "stage2_round_shares",
+                format!(
+                    "stage2_round_shares must be two shares above 0 that sum to less than 1, got {first} and {second}"
+                ),
+            );
         }
         const MAX_STEPS: usize = 100_000;
         for (name, value) in [
@@ -1459,10 +1489,14 @@ fn motion_extent(mechanism: &Mechanism) -> Option<f64> {
     Some((hi[0] - lo[0]).hypot(hi[1] - lo[1]))
 }
 
-/// Stage 2 on `seeds` by successive halving: every candidate gets the first fifth of the
-/// iterations, the best half the next three tenths, the best quarter the rest (always at
-/// least twice the solutions asked for, and with the front the best of every joint class).
-/// Returns every candidate, the retired ones too (they still go to the final check).
+/// Share of the candidates in each round of stage 2's successive halving.
+const STAGE2_ROUND_CANDIDATES: [f64; 3] = [1.0, 0.5, 0.25];
+
+/// Stage 2 on `seeds` by successive halving: every candidate gets the first share of the
+/// iterations ([`SynthesisOptions::stage2_round_shares`]), the best half the second, the
+/// best quarter the rest (always at least twice the solutions asked for, and with the front
+/// the best of every joint class). Returns every candidate, the retired ones too (they
+/// still go to the final check).
 #[allow(clippy::too_many_arguments)]
 fn stage2(
     mut seeds: Vec<Seed>,
@@ -1478,11 +1512,13 @@ fn stage2(
     let count = seeds.len();
     let mut retired: Vec<Seed> = Vec::new();
     let mut done = 0;
-    for (round, (share, fraction)) in [(0.2, 1.0), (0.3, 0.5), (0.5, 0.25)]
+    let [first, second] = options.stage2_round_shares;
+    let rounds = [first, second, 1.0 - first - second]
         .into_iter()
-        .enumerate()
-    {
-        let iterations = if round == 2 {
+        .zip(STAGE2_ROUND_CANDIDATES);
+    let last_round = STAGE2_ROUND_CANDIDATES.len() - 1;
+    for (round, (share, fraction)) in rounds.enumerate() {
+        let iterations = if round == last_round {
             options.stage2_iterations - done
         } else {
             ((options.stage2_iterations as f64 * share).round() as usize)
@@ -1536,7 +1572,7 @@ fn stage2(
             return Err(Error::Cancelled);
         }
         // After the last round the final check verifies these very candidates.
-        if round < 2 {
+        if round < last_round {
             anytime.check(&seeds, target, options, limits, started, progress);
         }
     }

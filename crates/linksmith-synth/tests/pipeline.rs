@@ -314,6 +314,36 @@ fn fewer_finalists_spend_fewer_stage_two_evaluations() {
     }
 }
 
+/// The round shares move stage 2's iterations between its rounds: with most of them in the
+/// first round, when every candidate still runs, the same budget costs more evaluations
+/// than with most of them in the last, when only the finalists do.
+#[test]
+fn round_shares_move_iterations_to_the_finalists() {
+    let target = Target::new("known", traced(5, 0.0, TAU, 200, moved()), Some(true), 7).unwrap();
+    let options = |stage2_round_shares| SynthesisOptions {
+        keep: 8,
+        stage2_iterations: 60,
+        finalists: Some(2),
+        stage2_round_shares,
+        ..small_options()
+    };
+    let early = synthesize_with(&target, &options([0.6, 0.2])).unwrap();
+    let late = synthesize_with(&target, &options([0.1, 0.1])).unwrap();
+    assert!(
+        late.counts.stage2_evaluations < early.counts.stage2_evaluations,
+        "{} against {}",
+        late.counts.stage2_evaluations,
+        early.counts.stage2_evaluations
+    );
+    for result in [&early, &late] {
+        assert!(
+            result.solutions[0].od_normalized < 1e-3,
+            "{:?}",
+            result.counts
+        );
+    }
+}
+
 #[test]
 fn when_every_candidate_is_refused_the_error_says_how_close_they_came() {
     let target = Target::new(
@@ -658,6 +688,27 @@ fn out_of_range_options_are_refused_before_any_work() {
                 ..small_options()
             },
             "finalists",
+        ),
+        (
+            SynthesisOptions {
+                stage2_round_shares: [0.0, 0.3],
+                ..small_options()
+            },
+            "stage2_round_shares",
+        ),
+        (
+            SynthesisOptions {
+                stage2_round_shares: [0.6, 0.4],
+                ..small_options()
+            },
+            "stage2_round_shares",
+        ),
+        (
+            SynthesisOptions {
+                stage2_round_shares: [f64::NAN, 0.1],
+                ..small_options()
+            },
+            "stage2_round_shares",
         ),
     ] {
         let error = synthesize_with(&target, &options).unwrap_err().to_string();
