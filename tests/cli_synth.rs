@@ -499,6 +499,12 @@ fn synth_refuses_out_of_range_limits() {
         (&["--min-link=-2"][..], "min_link", 1),
         (&["--ground-box", "3,0,1,1"][..], "ground_box", 1),
         (&["--ground-box", "1,2,3"][..], "four numbers", 2),
+        (&["--stage2-round-shares", "0.1"][..], "two numbers", 2),
+        (
+            &["--stage2-round-shares", "0.6,0.5"][..],
+            "stage2_round_shares",
+            1,
+        ),
         (&["--units", "milli metres"][..], "units", 1),
     ] {
         let out = scratch().join("bad-limits");

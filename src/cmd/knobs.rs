@@ -129,30 +129,26 @@ pub struct Knobs {
     pub time_limit: Option<f64>,
 }
 
-/// `a,b` as two numbers (their range is checked with the other options).
-fn parse_shares(text: &str) -> Result<[f64; 2], String> {
+/// `N` comma-separated numbers (`count` says how many in words, `names` what they are:
+/// `x0,y0,x1,y1`); their ranges are checked with the other options.
+fn parse_numbers<const N: usize>(text: &str, count: &str, names: &str) -> Result<[f64; N], String> {
+    let expected = format!("expected {count} numbers {names}");
     let values: Vec<f64> = text
         .split(',')
         .map(|v| v.trim().parse::<f64>())
         .collect::<Result<_, _>>()
-        .map_err(|e| format!("expected two numbers a,b, got {text:?} ({e})"))?;
-    <[f64; 2]>::try_from(values)
-        .map_err(|v| format!("expected two numbers a,b, got {} in {text:?}", v.len()))
+        .map_err(|e| format!("{expected}, got {text:?} ({e})"))?;
+    <[f64; N]>::try_from(values).map_err(|v| format!("{expected}, got {} in {text:?}", v.len()))
+}
+
+/// `a,b` as two numbers.
+fn parse_shares(text: &str) -> Result<[f64; 2], String> {
+    parse_numbers(text, "two", "a,b")
 }
 
 /// `x0,y0,x1,y1` as four numbers.
 fn parse_box(text: &str) -> Result<[f64; 4], String> {
-    let values: Vec<f64> = text
-        .split(',')
-        .map(|v| v.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| format!("expected four numbers x0,y0,x1,y1, got {text:?} ({e})"))?;
-    <[f64; 4]>::try_from(values).map_err(|v| {
-        format!(
-            "expected four numbers x0,y0,x1,y1, got {} in {text:?}",
-            v.len()
-        )
-    })
+    parse_numbers(text, "four", "x0,y0,x1,y1")
 }
 
 impl Knobs {

@@ -299,13 +299,22 @@ fn fewer_finalists_spend_fewer_stage_two_evaluations() {
     let two = synthesize_with(&target, &options(Some(2))).unwrap();
     assert_eq!(all.counts.stage2, 8);
     assert_eq!(two.counts.stage2, 8);
+    assert_cheaper_and_as_good(&two, &all);
+}
+
+/// `cheaper` spent fewer stage-2 evaluations than `dearer`, and both found the known
+/// mechanism.
+fn assert_cheaper_and_as_good(
+    cheaper: &linksmith_synth::SynthesisResult,
+    dearer: &linksmith_synth::SynthesisResult,
+) {
     assert!(
-        two.counts.stage2_evaluations < all.counts.stage2_evaluations,
+        cheaper.counts.stage2_evaluations < dearer.counts.stage2_evaluations,
         "{} against {}",
-        two.counts.stage2_evaluations,
-        all.counts.stage2_evaluations
+        cheaper.counts.stage2_evaluations,
+        dearer.counts.stage2_evaluations
     );
-    for result in [&all, &two] {
+    for result in [cheaper, dearer] {
         assert!(
             result.solutions[0].od_normalized < 1e-3,
             "{:?}",
@@ -329,19 +338,7 @@ fn round_shares_move_iterations_to_the_finalists() {
     };
     let early = synthesize_with(&target, &options([0.6, 0.2])).unwrap();
     let late = synthesize_with(&target, &options([0.1, 0.1])).unwrap();
-    assert!(
-        late.counts.stage2_evaluations < early.counts.stage2_evaluations,
-        "{} against {}",
-        late.counts.stage2_evaluations,
-        early.counts.stage2_evaluations
-    );
-    for result in [&early, &late] {
-        assert!(
-            result.solutions[0].od_normalized < 1e-3,
-            "{:?}",
-            result.counts
-        );
-    }
+    assert_cheaper_and_as_good(&late, &early);
 }
 
 #[test]
