@@ -147,25 +147,25 @@ pub fn run(
         // misleads elsewhere, and stopping there left a third of stage 2's candidates on the
         // alphabet's strokes stalled in its first round (9 % of the hardest letters'
         // error, docs/RESULTS.md).
+        // The same restart serves a direction that does not descend (curvature information
+        // went bad); from the identity every direction with a nonzero gradient descends.
         let mut fresh = first;
         let accepted = loop {
-            let mut slope = descent_direction(state, &mut direction, m);
-            if slope >= 0.0 && !fresh {
-                // Not a descent direction (curvature information went bad).
-                identity(&mut state.inverse_hessian, m, options.initial_step / g_max);
-                fresh = true;
-                slope = descent_direction(state, &mut direction, m);
-            }
-            let accepted = line_search(
-                problem,
-                state,
-                &direction,
-                slope,
-                options,
-                scratch,
-                (&mut trial, &mut trial_gradient),
-                (&mut best_trial, &mut best_trial_gradient),
-            );
+            let slope = descent_direction(state, &mut direction, m);
+            let accepted = (slope < 0.0)
+                .then(|| {
+                    line_search(
+                        problem,
+                        state,
+                        &direction,
+                        slope,
+                        options,
+                        scratch,
+                        (&mut trial, &mut trial_gradient),
+                        (&mut best_trial, &mut best_trial_gradient),
+                    )
+                })
+                .flatten();
             if accepted.is_some() || fresh {
                 break accepted;
             }

@@ -135,6 +135,10 @@ fn default_round_shares() -> [f64; 2] {
     [2.0 / 15.0, 3.0 / 15.0]
 }
 
+/// The earlier successive halving (a fifth, then three tenths of the iterations), which
+/// `fast` and `reference` keep.
+const EARLIER_ROUND_SHARES: [f64; 2] = [0.2, 0.3];
+
 /// Stage-2 candidates of the front's joint class `joints`: inversely proportional to the
 /// joint count (a five-joint candidate costs about a quarter of a twenty-joint one, and small
 /// mechanisms have fewer ways to fit), 12 for four-bars down to 3 for twenty joints.
@@ -229,7 +233,7 @@ impl SynthesisOptions {
             // With 4 of the 6 refined to the end, moving iterations from the first rounds to
             // the last made the alphabet's strokes worse (mean CD 0.0151 -> 0.0166 over five
             // seeds, docs/RESULTS.md).
-            stage2_round_shares: [0.2, 0.3],
+            stage2_round_shares: EARLIER_ROUND_SHARES,
             ..Self::default()
         }
     }
@@ -255,7 +259,7 @@ impl SynthesisOptions {
             keep: 30,
             stage2_iterations: 150,
             stage2_steps: 2000,
-            stage2_round_shares: [0.2, 0.3],
+            stage2_round_shares: EARLIER_ROUND_SHARES,
             od_weight: 0.25,
             chamfer_smoothing: 0.0,
             ..Self::default()
