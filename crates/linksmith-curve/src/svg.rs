@@ -107,8 +107,33 @@ pub fn parse_svg(text: &str, source_name: &str) -> Result<Vec<[f64; 2]>> {
     parse_svg_with(text, source_name, &SvgOptions::default()).map(|curve| curve.points)
 }
 
+/// Stack of the thread an SVG document is parsed on: room for the deepest nesting usvg
+/// accepts (1024 levels) in any build (reserved, not committed, until used).
+const PARSE_STACK_BYTES: usize = 64 << 20;
+
 /// Parses an SVG document: the shape [`SvgOptions`] picks, and the document's unit.
+///
+/// The parsers recurse once per nesting level: a release build's frames for 1000 levels
+/// overflow the 2 MiB stack of a test, tokio or rayon thread and abort the process (a web
+/// upload could stop the server), so the parse runs on a scoped thread of its own.
 pub fn parse_svg_with(text: &str, source_name: &str, options: &SvgOptions) -> Result<SvgCurve> {
+    std::thread::scope(|scope| {
+        match std::thread::Builder::new()
+            .name("svg-parse".into())
+            .stack_size(PARSE_STACK_BYTES)
+            .spawn_scoped(scope, || parse_svg_here(text, source_name, options))
+        {
+            Ok(parser) => parser
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+            // No thread to be had: parse here (only a deeply nested document needs more).
+            Err(_) => parse_svg_here(text, source_name, options),
+        }
+    })
+}
+
+/// [`parse_svg_with`] on the calling thread's stack.
+fn parse_svg_here(text: &str, source_name: &str, options: &SvgOptions) -> Result<SvgCurve> {
     if text.trim().is_empty() {
         return Err(Error::Empty {
             source_name: source_name.to_string(),
@@ -2264,6 +2289,24 @@ mod tests {
     const ENTITY_PATH: &str = r#"<?xml version="1.0"?>
         <!DOCTYPE svg [<!ENTITY p "<path d='M0 0 L5 0 L5 5'/>">]>
         <svg><rect width="9" height="9"/>&p;<path d='M0 0 L1 0 L1 1'/></svg>"#;
+
+    #[test]
+    fn deep_documents_parse_on_a_small_stack() {
+        // Regression: 1000 nested groups overflowed a 2 MiB test thread in a release build.
+        let text = format!(
+            "<svg>{}<path d='M0 0 L1 0 L1 1'/>{}</svg>",
+            r#"<g transform="translate(1 0)">"#.repeat(1000),
+            "</g>".repeat(1000)
+        );
+        let curve = std::thread::Builder::new()
+            .stack_size(256 << 10)
+            .spawn(move || read_doc(&text, None))
+            .unwrap()
+            .join()
+            .unwrap()
+            .unwrap();
+        assert!(near(curve.points[0], [1000.0, 0.0], 1e-9));
+    }
 
     #[test]
     fn odd_documents_do_not_panic() {
