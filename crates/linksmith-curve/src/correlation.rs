@@ -32,12 +32,27 @@ impl std::fmt::Debug for FftEngine {
     }
 }
 
+thread_local! {
+    static THREAD_ENGINE: std::cell::RefCell<FftEngine> = std::cell::RefCell::new(FftEngine::new());
+}
+
 impl FftEngine {
     /// An engine with no plans yet.
     pub fn new() -> Self {
         Self {
             planner: FftPlanner::new(),
         }
+    }
+
+    /// Runs `f` with this thread's engine, whose plans outlive the call: a worker pool's
+    /// threads then plan each size once, where an engine per parallel task planned the
+    /// re-ranking's two dozen sizes (many prime, the costliest to plan) over again in every
+    /// task. A nested call on the same thread gets a fresh engine.
+    pub fn with_thread_local<R>(f: impl FnOnce(&mut FftEngine) -> R) -> R {
+        THREAD_ENGINE.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut engine) => f(&mut engine),
+            Err(_) => f(&mut FftEngine::new()),
+        })
     }
 
     /// Transforms and correlations of length `n` (`n >= 1`).
@@ -75,9 +90,10 @@ impl std::fmt::Debug for Correlator {
 }
 
 impl Correlator {
-    /// Transforms of length `n` (`n >= 1`) from a fresh engine.
+    /// Transforms of length `n` (`n >= 1`) from the thread's engine
+    /// ([`FftEngine::with_thread_local`]).
     pub fn new(n: usize) -> Self {
-        FftEngine::new().correlator(n)
+        FftEngine::with_thread_local(|engine| engine.correlator(n))
     }
 
     /// The sequence length.

@@ -15,20 +15,54 @@ pub struct CrankAngles {
     sin: Vec<f64>,
 }
 
+/// `steps` angles from `start` to `end`, both included, the last exactly `end`.
+fn linspace_angles(start: f64, end: f64, steps: usize) -> Vec<f64> {
+    match steps {
+        0 => Vec::new(),
+        1 => vec![start],
+        _ => {
+            let step = (end - start) / (steps - 1) as f64;
+            let mut angles: Vec<f64> = (0..steps).map(|k| start + step * k as f64).collect();
+            angles[steps - 1] = end;
+            angles
+        }
+    }
+}
+
+/// Angles per run of [`CrankAngles::linspace_by_rotation`]'s rotation between two direct evaluations.
+const ROTATION_RUN: usize = 32;
+
 impl CrankAngles {
     /// `steps` angles from `start` to `end`, both included (`numpy.linspace`).
     pub fn linspace(start: f64, end: f64, steps: usize) -> Self {
-        let angles = match steps {
-            0 => Vec::new(),
-            1 => vec![start],
-            _ => {
-                let step = (end - start) / (steps - 1) as f64;
-                let mut angles: Vec<f64> = (0..steps).map(|k| start + step * k as f64).collect();
-                angles[steps - 1] = end;
-                angles
-            }
+        Self::from_angles(linspace_angles(start, end, steps))
+    }
+
+    /// [`Self::linspace`] with the cosines and sines from rotating by the step's,
+    /// re-anchored on `sin_cos` every [`ROTATION_RUN`] angles. Each rotation adds about an
+    /// ulp, so they stay within `1e-14` of direct ones. For the refinement, which builds an
+    /// open target's range anew at every evaluation: two library calls per angle cost about
+    /// as much there as the Chamfer term. Everything that decides what is valid (the atlas,
+    /// the certificate) keeps the direct values.
+    pub fn linspace_by_rotation(start: f64, end: f64, steps: usize) -> Self {
+        let angles = linspace_angles(start, end, steps);
+        let step = if steps > 1 {
+            (end - start) / (steps - 1) as f64
+        } else {
+            0.0
         };
-        Self::from_angles(angles)
+        let (step_sin, step_cos) = step.sin_cos();
+        let mut cos = Vec::with_capacity(steps);
+        let mut sin = Vec::with_capacity(steps);
+        for run in angles.chunks(ROTATION_RUN) {
+            let (mut s, mut c) = run[0].sin_cos();
+            for _ in run {
+                cos.push(c);
+                sin.push(s);
+                (c, s) = (c * step_cos - s * step_sin, s * step_cos + c * step_sin);
+            }
+        }
+        Self { angles, cos, sin }
     }
 
     /// Arbitrary absolute crank angles (radians).
@@ -51,6 +85,11 @@ impl CrankAngles {
     /// The angles.
     pub fn angles(&self) -> &[f64] {
         &self.angles
+    }
+
+    /// The angles' cosines and sines, as the solver uses them.
+    pub fn cos_sin(&self) -> (&[f64], &[f64]) {
+        (&self.cos, &self.sin)
     }
 }
 
@@ -601,4 +640,36 @@ where
     gradient.fill([0.0, 0.0]);
     backward(linkage, positions, angles, out, adjoint, gradient);
     Some(value)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotated_linspace_matches_direct_cosines_and_sines() {
+        for (start, end, steps) in [
+            (0.0, std::f64::consts::TAU, 2000),
+            (-3.1, 2.9, 1000),
+            (1.7, 1.7 + 1e-3, 180),
+            (12.0, -7.0, 997),
+            (0.4, 0.9, 2),
+            (0.4, 0.9, 1),
+            (0.4, 0.9, 0),
+        ] {
+            let direct = CrankAngles::linspace(start, end, steps);
+            let rotated = CrankAngles::linspace_by_rotation(start, end, steps);
+            assert_eq!(direct.angles, rotated.angles);
+            assert_eq!(rotated.cos.len(), steps);
+            for k in 0..steps {
+                assert!(
+                    (direct.cos[k] - rotated.cos[k]).abs() < 1e-14
+                        && (direct.sin[k] - rotated.sin[k]).abs() < 1e-14,
+                    "{start}..{end} in {steps}, angle {k}: {:?} vs {:?}",
+                    (direct.cos[k], direct.sin[k]),
+                    (rotated.cos[k], rotated.sin[k])
+                );
+            }
+        }
+    }
 }

@@ -64,6 +64,8 @@ pub struct Problem<'a> {
     fixed_angles: Option<CrankAngles>,
     penalties: Penalties,
     edges: &'a [[usize; 2]],
+    /// The dense target's boxes for the Chamfer term, built once.
+    target_boxes: SegmentBoxes,
 }
 
 /// Reusable buffers for [`Problem::evaluate`].
@@ -79,6 +81,7 @@ pub struct Scratch {
     scaled_od_gradient: Vec<[f64; 2]>,
     plan: OrderedDistancePlan,
     resampler: ArcResampler,
+    path_boxes: SegmentBoxes,
 }
 
 impl Scratch {
@@ -98,6 +101,7 @@ impl Scratch {
             plan: OrderedDistancePlan::new((OD_OVERSAMPLING * target_points).max(1))
                 .expect("a plan for a positive point count"),
             resampler: ArcResampler::default(),
+            path_boxes: SegmentBoxes::default(),
         }
     }
 }
@@ -146,6 +150,7 @@ impl<'a> Problem<'a> {
             fixed_angles,
             penalties: Penalties::default(),
             edges: &[],
+            target_boxes: SegmentBoxes::new(dense_target, closed),
         }
     }
 
@@ -203,7 +208,7 @@ impl<'a> Problem<'a> {
                 if !(span > 1e-3 && span <= TAU) {
                     return None;
                 }
-                open_angles = CrankAngles::linspace(start, end, self.steps);
+                open_angles = CrankAngles::linspace_by_rotation(start, end, self.steps);
                 &open_angles
             }
         };
@@ -228,11 +233,11 @@ impl<'a> Problem<'a> {
         let want_gradient = gradient.is_some();
         scratch.od_gradient.clear();
         scratch.od_gradient.resize(dense, [0.0; 2]);
-        let chamfer = polyline_chamfer(
-            self.dense_target,
-            &scratch.od_path,
+        scratch.path_boxes.rebuild(&scratch.od_path, self.closed);
+        let chamfer = chamfer_with_boxes(
+            (self.dense_target, &self.target_boxes),
+            (&scratch.od_path, &scratch.path_boxes),
             OD_OVERSAMPLING,
-            self.closed,
             self.chamfer_smoothing,
             want_gradient.then_some(&mut scratch.od_gradient[..]),
         );
@@ -328,8 +333,9 @@ impl<'a> Problem<'a> {
             let (ax, ay) = scratch.adjoint.joint(tip);
             let last = (self.steps - 1).max(1) as f64;
             let (mut d_start, mut d_end) = (0.0, 0.0);
-            for (k, &t) in angles.angles().iter().enumerate() {
-                let (s, c) = t.sin_cos();
+            // The solver's own cosines and sines, so the derivative is of what it simulated.
+            let (cos, sin) = angles.cos_sin();
+            for (k, (&c, &s)) in cos.iter().zip(sin).enumerate() {
                 let d_angle = radius * (c * ay[k] - s * ax[k]);
                 let w = k as f64 / last;
                 d_start += d_angle * (1.0 - w);
@@ -375,7 +381,7 @@ impl ArcResampler {
         self.cumulative.clear();
         self.cumulative.push(0.0);
         for k in 0..segments {
-            let (a, b) = (path[k], path[(k + 1) % t]);
+            let (a, b) = (path[k], path[next_index(k, t)]);
             // Not `hypot`: its overflow care costs a tenth of an evaluation here, and the
             // coordinates are finite and far from overflow (the simulation checked them).
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
@@ -389,6 +395,9 @@ impl ArcResampler {
         }
         let m = out.len();
         self.picks.clear();
+        // The arc positions increase with `j`, so the segment holding each one is found by
+        // walking on from the previous one's (a binary search per point cost more).
+        let mut k = 0;
         for (j, slot) in out.iter_mut().enumerate() {
             let fraction = if closed {
                 j as f64 / m as f64
@@ -396,15 +405,17 @@ impl ArcResampler {
                 j as f64 / (m - 1).max(1) as f64
             };
             let u = total * fraction;
-            // The segment holding arc position u (the last one for u = L).
-            let k = (self.cumulative.partition_point(|&c| c <= u).max(1) - 1).min(segments - 1);
+            // The last segment starting at or before u (the last one for u = L).
+            while k + 1 < segments && self.cumulative[k + 1] <= u {
+                k += 1;
+            }
             let l = self.lengths[k];
             let w = if l > 0.0 {
                 ((u - self.cumulative[k]) / l).clamp(0.0, 1.0)
             } else {
                 0.0
             };
-            let (a, b) = (path[k], path[(k + 1) % t]);
+            let (a, b) = (path[k], path[next_index(k, t)]);
             *slot = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])];
             self.picks.push((k, w, fraction));
         }
@@ -427,7 +438,7 @@ impl ArcResampler {
         self.start_adjoint.resize(segments, 0.0);
         let mut total_adjoint = 0.0;
         for (&(k, w, fraction), g) in self.picks.iter().zip(out_gradient) {
-            let (ia, ib) = (k, (k + 1) % t);
+            let (ia, ib) = (k, next_index(k, t));
             let (a, b) = (path[ia], path[ib]);
             path_gradient[ia][0] += (1.0 - w) * g[0];
             path_gradient[ia][1] += (1.0 - w) * g[1];
@@ -452,7 +463,7 @@ impl ArcResampler {
             if l <= 0.0 {
                 continue;
             }
-            let (ia, ib) = (k, (k + 1) % t);
+            let (ia, ib) = (k, next_index(k, t));
             let e = [
                 (path[ib][0] - path[ia][0]) / l,
                 (path[ib][1] - path[ia][1]) / l,
@@ -464,6 +475,13 @@ impl ArcResampler {
             path_gradient[ia][1] -= bar * e[1];
         }
     }
+}
+
+/// The point after `k` of a curve of `n` points, the first after the last: `(k + 1) % n`
+/// without the integer division, which costs more than the loops it sits in.
+#[inline(always)]
+fn next_index(k: usize, n: usize) -> usize {
+    if k + 1 >= n { 0 } else { k + 1 }
 }
 
 /// Nearest point of segment `a -> b` to `p`: the fraction along it and the squared distance.
@@ -514,6 +532,13 @@ impl SegmentBoxes {
     /// The boxes of `curve`'s segments (a closed loop's last segment runs back to the first
     /// point; a single point counts as one zero-length segment).
     fn new(curve: &[[f64; 2]], closed: bool) -> Self {
+        let mut boxes = Self::default();
+        boxes.rebuild(curve, closed);
+        boxes
+    }
+
+    /// [`Self::new`] into these buffers (the path's boxes are rebuilt at every evaluation).
+    fn rebuild(&mut self, curve: &[[f64; 2]], closed: bool) {
         let n = curve.len();
         let segments = if closed { n } else { n.saturating_sub(1) }.max(1);
         let empty = [
@@ -522,31 +547,28 @@ impl SegmentBoxes {
             f64::NEG_INFINITY,
             f64::NEG_INFINITY,
         ];
-        let runs: Vec<[f64; 4]> = (0..segments.div_ceil(BOX_RUN))
-            .map(|r| {
-                let mut b = empty;
-                for k in r * BOX_RUN..((r + 1) * BOX_RUN).min(segments) {
-                    grow(&mut b, curve[k % n]);
-                    grow(&mut b, curve[(k + 1) % n]);
-                }
+        self.runs.clear();
+        self.groups.clear();
+        self.segments = segments;
+        // No points, nothing to query (the Chamfer term of an empty curve is 0).
+        if n == 0 {
+            return;
+        }
+        self.runs.extend((0..segments.div_ceil(BOX_RUN)).map(|r| {
+            let mut b = empty;
+            for k in r * BOX_RUN..((r + 1) * BOX_RUN).min(segments) {
+                grow(&mut b, curve[k]);
+                grow(&mut b, curve[next_index(k, n)]);
+            }
+            b
+        }));
+        self.groups.extend(self.runs.chunks(BOX_RUN).map(|chunk| {
+            chunk.iter().fold(empty, |mut b, r| {
+                grow(&mut b, [r[0], r[1]]);
+                grow(&mut b, [r[2], r[3]]);
                 b
             })
-            .collect();
-        let groups = runs
-            .chunks(BOX_RUN)
-            .map(|chunk| {
-                chunk.iter().fold(empty, |mut b, r| {
-                    grow(&mut b, [r[0], r[1]]);
-                    grow(&mut b, [r[2], r[3]]);
-                    b
-                })
-            })
-            .collect();
-        Self {
-            runs,
-            groups,
-            segments,
-        }
+        }));
     }
 
     /// The nearest point of `curve`'s polyline to `p`: (segment start index, fraction along
@@ -555,7 +577,7 @@ impl SegmentBoxes {
     #[inline]
     fn nearest(&self, p: [f64; 2], curve: &[[f64; 2]], hint: usize) -> (usize, f64, f64) {
         let n = curve.len();
-        let segment = |k: usize| nearest_on_segment(p, curve[k % n], curve[(k + 1) % n]);
+        let segment = |k: usize| nearest_on_segment(p, curve[k], curve[next_index(k, n)]);
         let hint = hint.min(self.segments - 1);
         let (tau, d2) = segment(hint);
         let mut best = (hint, tau, d2);
@@ -600,6 +622,22 @@ pub fn polyline_chamfer(
     stride: usize,
     closed: bool,
     smoothing: f64,
+    gradient_b: Option<&mut [[f64; 2]]>,
+) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return 0.0;
+    }
+    let (boxes_a, boxes_b) = (SegmentBoxes::new(a, closed), SegmentBoxes::new(b, closed));
+    chamfer_with_boxes((a, &boxes_a), (b, &boxes_b), stride, smoothing, gradient_b)
+}
+
+/// [`polyline_chamfer`] over curves whose [`SegmentBoxes`] are built (for the same
+/// closedness), so that a refinement builds its fixed target's once.
+fn chamfer_with_boxes(
+    (a, boxes_a): (&[[f64; 2]], &SegmentBoxes),
+    (b, boxes_b): (&[[f64; 2]], &SegmentBoxes),
+    stride: usize,
+    smoothing: f64,
     mut gradient_b: Option<&mut [[f64; 2]]>,
 ) -> f64 {
     if a.is_empty() || b.is_empty() {
@@ -619,7 +657,6 @@ pub fn polyline_chamfer(
     };
     let count = |n: usize| n.div_ceil(stride) as f64;
     let (na, nb) = (count(a.len()), count(b.len()));
-    let (boxes_a, boxes_b) = (SegmentBoxes::new(a, closed), SegmentBoxes::new(b, closed));
     let mut sum_a = 0.0;
     // Consecutive points of a curve have nearby nearest segments: each query starts from
     // the previous one's.
@@ -632,7 +669,7 @@ pub fn polyline_chamfer(
         if let Some(gradient) = gradient_b.as_deref_mut()
             && slope > 0.0
         {
-            let (i, j) = (k % b.len(), (k + 1) % b.len());
+            let (i, j) = (k, next_index(k, b.len()));
             let x = [
                 b[i][0] + tau * (b[j][0] - b[i][0]),
                 b[i][1] + tau * (b[j][1] - b[i][1]),
@@ -655,7 +692,7 @@ pub fn polyline_chamfer(
         if let Some(gradient) = gradient_b.as_deref_mut()
             && slope > 0.0
         {
-            let (i, j) = (k % a.len(), (k + 1) % a.len());
+            let (i, j) = (k, next_index(k, a.len()));
             let x = [
                 a[i][0] + tau * (a[j][0] - a[i][0]),
                 a[i][1] + tau * (a[j][1] - a[i][1]),
@@ -946,6 +983,38 @@ mod tests {
                     "case {case} closed {closed}: {fast} vs {exact}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn rebuilt_boxes_equal_fresh_ones() {
+        // The path's boxes are rebuilt in place at every evaluation: leftovers of a longer
+        // or differently closed curve must not survive.
+        let curve = |n: usize, phase: f64| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|i| {
+                    let t = phase + 0.37 * i as f64;
+                    [t.cos() * (1.0 + 0.1 * i as f64), t.sin()]
+                })
+                .collect()
+        };
+        let mut reused = SegmentBoxes::new(&curve(700, 0.0), true);
+        for (n, closed) in [
+            (300, false),
+            (1000, true),
+            (9, true),
+            (1, false),
+            (0, true),
+            (65, false),
+        ] {
+            let points = curve(n, n as f64);
+            reused.rebuild(&points, closed);
+            let fresh = SegmentBoxes::new(&points, closed);
+            assert_eq!(
+                (&reused.runs, &reused.groups, reused.segments),
+                (&fresh.runs, &fresh.groups, fresh.segments),
+                "{n} points, closed {closed}"
+            );
         }
     }
 

@@ -192,7 +192,7 @@ impl SynthesisOptions {
         ),
         (
             "fast",
-            "about a second: 6 of 1000 retrieved candidates refined 1000 iterations at 180 crank samples (the best 4 to the end), for drawing and previews",
+            "about a second: 8 of 1000 retrieved candidates refined at 180 crank samples, the best 2 of them 1600 iterations, for drawing and previews",
         ),
         (
             "thorough",
@@ -215,24 +215,27 @@ impl SynthesisOptions {
         }
     }
 
-    /// About a second per curve on two cores: 1000 retrieved, 60 re-ranked, the best 6 of
-    /// stage 1 refined 1000 iterations at 180 crank samples, the best 4 of them to the end.
-    /// Iterations pay more than crank samples or candidates here: against 500 iterations at
-    /// 300 samples for all 6 (the same second) the error on the alphabet's strokes fell
-    /// about threefold. The wider retrieval steadies the retracing strokes W and Y (CD 0.04
-    /// to 0.26 and 0.02 to 0.39 over five seeds with 600 retrieved); its re-ranking's cost
-    /// is paid by refining only the sub-arcs still in contention (docs/RESULTS.md).
+    /// About a second per curve on two cores: 1000 retrieved, 60 re-ranked, the best 8 of
+    /// stage 1 refined at 180 crank samples by successive halving over 1600 iterations (320
+    /// for all 8, 480 for the best 4, 800 for the best 2). Iterations pay more than crank
+    /// samples here: against 500 iterations at 300 samples (the same second) the error on the
+    /// alphabet's strokes fell about threefold. Once the objective cost about a quarter less
+    /// per evaluation, the second held two more candidates and 600 more iterations, with the
+    /// last round narrowed to 2: mean CD on the alphabet's strokes 0.0146 -> 0.0103 over seeds
+    /// 0 and 1 (docs/RESULTS.md). The wider retrieval steadies the retracing strokes W and Y
+    /// (CD 0.04 to 0.26 and 0.02 to 0.39 over five seeds with 600 retrieved); its re-ranking's
+    /// cost is paid by refining only the sub-arcs still in contention.
     pub fn fast() -> Self {
         Self {
             retrieve: 1000,
             rerank: 60,
-            keep: 6,
-            stage2_iterations: 1000,
+            keep: 8,
+            stage2_iterations: 1600,
             stage2_steps: 180,
-            finalists: Some(4),
-            // With 4 of the 6 refined to the end, moving iterations from the first rounds to
-            // the last made the alphabet's strokes worse (mean CD 0.0151 -> 0.0166 over five
-            // seeds, docs/RESULTS.md).
+            finalists: Some(2),
+            // Measured with 4 of 6 refined to the end: moving iterations from the first
+            // rounds to the last made the alphabet's strokes worse (mean CD 0.0151 -> 0.0166
+            // over five seeds, docs/RESULTS.md).
             stage2_round_shares: EARLIER_ROUND_SHARES,
             ..Self::default()
         }
@@ -967,7 +970,7 @@ impl Run<'_> {
         // Seeds: each atlas mechanism moved into the working frame.
         let seeds: Vec<Seed> = ranked
             .par_iter()
-            .map_init(FftEngine::new, |engine, (_, index, registration)| {
+            .map(|(_, index, registration)| {
                 let mechanism = working_mechanism(atlas, *index, registration, target)?;
                 let mechanism = if options.seed == 0 {
                     mechanism
@@ -977,7 +980,9 @@ impl Run<'_> {
                 let linkage = Linkage::new(&mechanism);
                 let mut x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
                 if !target.closed {
-                    let [start, end] = initial_range(engine, &mechanism, &linkage, target)?;
+                    let [start, end] = FftEngine::with_thread_local(|engine| {
+                        initial_range(engine, &mechanism, &linkage, target)
+                    })?;
                     x.extend([start, end]);
                 }
                 Some(Seed {
@@ -1205,16 +1210,12 @@ fn rerank(
     // Per candidate: the grid's sub-arc registration of a stroke, and the whole-loop one.
     let first: Vec<(Option<GridSubArc>, Option<Ranked>)> = retrieved
         .par_iter()
-        // One FFT engine and registration plan per thread: planning computes every twiddle
-        // factor, which for a fresh plan per candidate cost more than the transforms.
+        // The thread's FFT engine and one registration plan per task: planning computes
+        // every twiddle factor, which for a fresh plan per candidate cost more than the
+        // transforms.
         .map_init(
-            || {
-                (
-                    FftEngine::new(),
-                    OrderedDistancePlan::new(target.registration_query.len()).ok(),
-                )
-            },
-            |(engine, plan), candidate| {
+            || OrderedDistancePlan::new(target.registration_query.len()).ok(),
+            |plan, candidate| {
                 // Registering thousands of candidates takes seconds on a busy machine: a
                 // cancelled run skips the rest (the caller then reports the cancellation).
                 if cancel.load(Ordering::Relaxed) {
@@ -1224,13 +1225,15 @@ fn rerank(
                 let stored = atlas.curve(candidate.atlas_index);
                 let sub_arc = stroke.as_ref().and_then(|stroke| {
                     let curve = curve_at(&stored, stored.len());
-                    let found = linksmith_curve::register_sub_arc_with(
-                        engine,
-                        stroke,
-                        &curve,
-                        &coarse_options,
-                        options.allow_mirror,
-                    )
+                    let found = FftEngine::with_thread_local(|engine| {
+                        linksmith_curve::register_sub_arc_with(
+                            engine,
+                            stroke,
+                            &curve,
+                            &coarse_options,
+                            options.allow_mirror,
+                        )
+                    })
                     .ok()?;
                     Some(GridSubArc {
                         searched_fraction: found.searched_fraction,
@@ -1293,18 +1296,20 @@ fn rerank(
     let refine_below = cutoff.max(floor) * SUB_ARC_REFINE_MARGIN;
     let mut ranked: Vec<Ranked> = first
         .into_par_iter()
-        .map_init(FftEngine::new, |engine, (sub_arc, whole_loop)| {
+        .map(|(sub_arc, whole_loop)| {
             let sub_arc = sub_arc.map(|grid| match &stroke {
                 Some(stroke)
                     if grid.ranked.0 <= refine_below && !cancel.load(Ordering::Relaxed) =>
                 {
-                    linksmith_curve::register_sub_arc_with(
-                        engine,
-                        stroke,
-                        &grid.curve,
-                        &sub_arc_options.refined_around(grid.searched_fraction),
-                        options.allow_mirror,
-                    )
+                    FftEngine::with_thread_local(|engine| {
+                        linksmith_curve::register_sub_arc_with(
+                            engine,
+                            stroke,
+                            &grid.curve,
+                            &sub_arc_options.refined_around(grid.searched_fraction),
+                            options.allow_mirror,
+                        )
+                    })
                     .map_or(grid.ranked, |found| to_ranked(found, grid.ranked.1))
                 }
                 _ => grid.ranked,

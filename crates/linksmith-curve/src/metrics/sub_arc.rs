@@ -107,7 +107,8 @@ fn loop_sequence(samples: &[[f64; 2]], centre: [f64; 2], reversed: bool) -> Vec<
     let k = samples.len();
     (0..k)
         .map(|j| {
-            let p = samples[if reversed { (k - j) % k } else { j }];
+            // Backwards from the same first point: 0, k - 1, ..., 1.
+            let p = samples[if reversed && j > 0 { k - j } else { j }];
             Complex64::new(p[0] - centre[0], p[1] - centre[1])
         })
         .collect()
@@ -159,9 +160,11 @@ fn score_windows(
         // Window energies: prefix sums over the sequence repeated twice.
         let mut prefix = Vec::with_capacity(2 * k + 1);
         prefix.push(0.0);
-        for j in 0..2 * k {
-            let last = prefix[j];
-            prefix.push(last + seq[j % k].norm_sqr());
+        // Twice round without `%` (an integer division per sample cost more than the sums).
+        let mut last = 0.0;
+        for z in seq.iter().chain(&seq) {
+            last += z.norm_sqr();
+            prefix.push(last);
         }
         let mut zb = seq;
         fft.forward(&mut zb);
@@ -342,9 +345,13 @@ pub(crate) fn score_windows_similarity(
         let mut energies = Vec::with_capacity(2 * k + 1);
         sums.push(zero);
         energies.push(0.0);
-        for j in 0..2 * k {
-            sums.push(sums[j] + seq[j % k]);
-            energies.push(energies[j] + seq[j % k].norm_sqr());
+        // Twice round without `%` (an integer division per sample cost more than the sums).
+        let (mut sum, mut energy) = (zero, 0.0);
+        for z in seq.iter().chain(&seq) {
+            sum += z;
+            energy += z.norm_sqr();
+            sums.push(sum);
+            energies.push(energy);
         }
         let mut spectrum = seq;
         fft.forward(&mut spectrum);
