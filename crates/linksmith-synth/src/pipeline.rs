@@ -489,6 +489,10 @@ pub struct StageCounts {
     /// check or only poor fits did (CD above a tenth of the target's RMS radius; 0: the first
     /// ones sufficed, or there was no reserve); included in `stage1`.
     pub rescued: usize,
+    /// Candidates of the first list refined once more from starts moved as the next seed
+    /// moves them, because the best fit was still poor after the first list and the reserve
+    /// (0: not needed); included in `stage1`.
+    pub retried: usize,
 }
 
 /// Why refined candidates were refused by the final check.
@@ -818,18 +822,14 @@ pub fn synthesize(
         deadline,
     };
     let mut pass = run.refine_and_check(atlas, &ranked)?;
+    let first_stage1 = pass.stage1;
     // Nothing passed, or only poor fits: the reserve's compact candidates get the same
     // refinement once (a stroke whose best fits all sprawl, like a straight line fitted by a
     // flat stretch of a large loop, where the few candidates that pass were pulled in to
     // fit), unless the time limit is already up.
     let mut rescued = 0;
-    let best_fit = pass
-        .solutions
-        .iter()
-        .map(|(_, solution)| solution.cd_normalized)
-        .fold(f64::INFINITY, f64::min);
     if let Some(reserve) = reserve
-        && best_fit > POOR_FIT_CD
+        && best_verified_fit(&pass) > POOR_FIT_CD
         && deadline.is_none_or(|d| Instant::now() < d)
     {
         let reserve = reserve.rank(
@@ -846,6 +846,28 @@ pub fn synthesize(
             rescued = second.stage1;
             pass.add(second);
         }
+    }
+    // Still only poor fits: the same list once more from starts moved as the next seed moves
+    // them. A stroke that retraces its arms (K, X) can end far off from one placement of its
+    // starts and close from another (`thorough` on K: CD 0.18 with seed 0, 0.012 to 0.040
+    // with seeds 1 to 4; docs/RESULTS.md). Runs spend this only where the answer is plainly
+    // off, and not past the time limit.
+    let mut retried = 0;
+    if best_verified_fit(&pass) > POOR_FIT_CD
+        && first_stage1 > 0
+        && deadline.is_none_or(|d| Instant::now() < d)
+    {
+        let retry_options = SynthesisOptions {
+            seed: options.seed.wrapping_add(1).max(1),
+            ..options.clone()
+        };
+        let retry = Run {
+            options: &retry_options,
+            ..run
+        };
+        let again = retry.refine_and_check(atlas, &ranked)?;
+        retried = again.stage1;
+        pass.add(again);
     }
     let mut solutions = std::mem::take(&mut pass.solutions);
     solutions.sort_by(|a, b| {
@@ -899,9 +921,18 @@ pub fn synthesize(
             verified: pass.verified,
             rejected: pass.rejected,
             rescued,
+            retried,
         },
         front,
     })
+}
+
+/// The best normalised CD among a pass's verified solutions (infinite when none passed).
+fn best_verified_fit(pass: &Pass) -> f64 {
+    pass.solutions
+        .iter()
+        .map(|(_, solution)| solution.cd_normalized)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// `Err(Cancelled)` once `cancel` is set.

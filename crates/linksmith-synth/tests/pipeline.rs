@@ -157,6 +157,8 @@ fn a_known_atlas_path_is_recovered() {
     // floor of about half the point spacing; against the polyline it is essentially zero.
     assert!(best.cd_normalized < 5e-3, "CD {}", best.cd_normalized);
     assert!(best.od_normalized < 1e-4, "OD {}", best.od_normalized);
+    // A good fit is not refined again.
+    assert_eq!(result.counts.retried, 0, "{:?}", result.counts);
     let m = &best.mechanism;
     let mut paths = Trajectories::default();
     simulate(
@@ -282,6 +284,33 @@ fn a_poor_fit_from_the_first_list_is_improved_from_the_reserve() {
     let best = &result.solutions[0];
     assert!(best.cd_normalized < 0.02, "CD {}", best.cd_normalized);
     assert!(best.extent_ratio <= 4.0, "extent {}", best.extent_ratio);
+}
+
+/// A target that nothing in the small atlas fits (a five-pointed star traced as one
+/// loop) leaves a poor best fit after the first list: the same list is refined once more
+/// from moved starts, and every solution returned still turns.
+#[test]
+fn a_poor_best_fit_is_retried_from_moved_starts() {
+    let star: Vec<[f64; 2]> = (0..400)
+        .map(|i| {
+            let t = TAU * i as f64 / 400.0;
+            let r = 1.0 + 0.6 * (5.0 * t).cos();
+            [r * t.cos(), r * t.sin()]
+        })
+        .collect();
+    let target = Target::new("star", star, Some(true), 7).unwrap();
+    let result = run(&target);
+    assert!(
+        result.solutions[0].cd_normalized > 0.1,
+        "the small atlas fits the star: {}",
+        result.solutions[0].cd_normalized
+    );
+    let counts = &result.counts;
+    assert!(
+        counts.retried > 0 && counts.retried < counts.stage1,
+        "{counts:?}"
+    );
+    assert_no_locking(&result);
 }
 
 /// Successive halving keeps `finalists` candidates to the end of stage 2: fewer cost fewer
