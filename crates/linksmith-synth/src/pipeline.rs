@@ -883,6 +883,7 @@ pub fn synthesize(
                 .map(|(_, s)| s.clone())
         })
         .collect();
+    drop_poor_beside_good(&mut solutions);
     let mut distinct: Vec<Solution> = Vec::new();
     for (_, solution) in solutions {
         if distinct.len() >= options.solutions {
@@ -925,6 +926,25 @@ pub fn synthesize(
         },
         front,
     })
+}
+
+/// A returned alternative may be up to this many times the best solution's CD off ...
+const ALTERNATIVE_FACTOR: f64 = 5.0;
+/// ... or this far (CD over the target's RMS radius: a deviation that starts to show).
+const ALTERNATIVE_FLOOR_CD: f64 = 0.02;
+
+/// Drops the solutions far worse than the best: CD above both [`ALTERNATIVE_FACTOR`] times
+/// the best's and [`ALTERNATIVE_FLOOR_CD`]. A candidate stopped early in successive halving
+/// can pass the check without tracing the target (`fast` on the heart returned three at CD
+/// 0.08 to 0.09 of its size beside its best at 0.0017), and such an alternative only
+/// misleads; alternatives of similar quality are kept whatever the best's.
+fn drop_poor_beside_good(solutions: &mut Vec<(f64, Solution)>) {
+    let best = solutions
+        .iter()
+        .map(|(_, solution)| solution.cd_normalized)
+        .fold(f64::INFINITY, f64::min);
+    let limit = (ALTERNATIVE_FACTOR * best).max(ALTERNATIVE_FLOOR_CD);
+    solutions.retain(|(_, solution)| solution.cd_normalized <= limit);
 }
 
 /// The best normalised CD among a pass's verified solutions (infinite when none passed).
@@ -2056,6 +2076,41 @@ mod tests {
     use super::*;
     use linksmith_kin::random::{RandomOptions, random_mechanism};
     use rand::SeedableRng;
+
+    #[test]
+    fn alternatives_far_worse_than_the_best_are_dropped() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mechanism = random_mechanism(&mut rng, RandomOptions::default());
+        let solution = |cd: f64| Solution {
+            mechanism: mechanism.clone(),
+            cd,
+            od: cd,
+            cd_normalized: cd,
+            od_normalized: cd,
+            atlas_index: 0,
+            mirrored: false,
+            history: Vec::new(),
+            min_transmission_deg: 20.0,
+            extent_ratio: 1.0,
+            min_link_length: 1.0,
+            rank: cd,
+        };
+        let fits = |list: &[(f64, Solution)]| -> Vec<f64> {
+            list.iter().map(|(_, s)| s.cd_normalized).collect()
+        };
+        let kept = |cds: &[f64]| {
+            let mut list: Vec<(f64, Solution)> = cds.iter().map(|&cd| (cd, solution(cd))).collect();
+            drop_poor_beside_good(&mut list);
+            fits(&list)
+        };
+        // The heart with `fast`: three early stops far off beside a close fit.
+        assert_eq!(kept(&[0.0017, 0.082, 0.094, 0.015, 0.09]), [0.0017, 0.015]);
+        // Five times the best, in rank order (not sorted by CD).
+        assert_eq!(kept(&[0.02, 1.1, 0.05, 0.1, 1.3]), [0.02, 0.05, 0.1]);
+        // Only poor fits: alternatives as poor as the best stay.
+        assert_eq!(kept(&[0.4, 1.2, 2.5]), [0.4, 1.2]);
+        assert!(kept(&[]).is_empty());
+    }
 
     /// A seeded start is a similarity of the retrieved mechanism: every distance between two
     /// joints (links and ground alike) is scaled by one factor, so the linkage and its traced
