@@ -505,35 +505,7 @@ impl EmbeddingIndex {
                 let end = (start + BLOCK_ROWS).min(self.len());
                 self.block(start..end, buffer);
                 let mut heap: BinaryHeap<HeapEntry> = BinaryHeap::with_capacity(k + 1);
-                for (offset, row_values) in buffer.chunks_exact(dim).enumerate() {
-                    let row = start + offset;
-                    let mut best = f32::NEG_INFINITY;
-                    let mut best_variant = 0;
-                    for v in 0..variants {
-                        let q = &queries[v * dim..(v + 1) * dim];
-                        let s = dot(row_values, q);
-                        if s > best {
-                            best = s;
-                            best_variant = v;
-                        }
-                    }
-                    if heap.len() == k
-                        && heap.peek().is_some_and(|worst| worst.0.similarity >= best)
-                    {
-                        continue;
-                    }
-                    if !keep(row) {
-                        continue;
-                    }
-                    heap.push(HeapEntry(Hit {
-                        row,
-                        similarity: best,
-                        variant: best_variant,
-                    }));
-                    if heap.len() > k {
-                        heap.pop();
-                    }
-                }
+                scan_rows(buffer, dim, start, queries, variants, k, keep, &mut heap);
                 heap.into_iter().map(|e| e.0).collect()
             })
             .collect();
@@ -559,7 +531,87 @@ fn encode_rows(rows: &[f32], dtype: IndexDtype) -> Vec<u8> {
     }
 }
 
-#[inline]
+/// Pushes the rows of `buffer` (row `first` on) that can make the best `k` into `heap`, each
+/// with its best query variant: the scan's inner loop. Compiled for AVX2 where the CPU has it
+/// (twice the lanes for the products; no fused multiply-add, so the similarities, and with
+/// them the candidates, are the same bit for bit either way).
+#[allow(clippy::too_many_arguments)]
+fn scan_rows(
+    buffer: &[f32],
+    dim: usize,
+    first: usize,
+    queries: &[f32],
+    variants: usize,
+    k: usize,
+    keep: &(dyn Fn(usize) -> bool + Sync),
+    heap: &mut BinaryHeap<HeapEntry>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { scan_rows_avx2(buffer, dim, first, queries, variants, k, keep, heap) };
+    }
+    scan_rows_generic(buffer, dim, first, queries, variants, k, keep, heap)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn scan_rows_avx2(
+    buffer: &[f32],
+    dim: usize,
+    first: usize,
+    queries: &[f32],
+    variants: usize,
+    k: usize,
+    keep: &(dyn Fn(usize) -> bool + Sync),
+    heap: &mut BinaryHeap<HeapEntry>,
+) {
+    scan_rows_generic(buffer, dim, first, queries, variants, k, keep, heap)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scan_rows_generic(
+    buffer: &[f32],
+    dim: usize,
+    first: usize,
+    queries: &[f32],
+    variants: usize,
+    k: usize,
+    keep: &(dyn Fn(usize) -> bool + Sync),
+    heap: &mut BinaryHeap<HeapEntry>,
+) {
+    for (offset, row_values) in buffer.chunks_exact(dim).enumerate() {
+        let row = first + offset;
+        let mut best = f32::NEG_INFINITY;
+        let mut best_variant = 0;
+        for v in 0..variants {
+            let q = &queries[v * dim..(v + 1) * dim];
+            let s = dot(row_values, q);
+            if s > best {
+                best = s;
+                best_variant = v;
+            }
+        }
+        if heap.len() == k && heap.peek().is_some_and(|worst| worst.0.similarity >= best) {
+            continue;
+        }
+        if !keep(row) {
+            continue;
+        }
+        heap.push(HeapEntry(Hit {
+            row,
+            similarity: best,
+            variant: best_variant,
+        }));
+        if heap.len() > k {
+            heap.pop();
+        }
+    }
+}
+
+#[inline(always)]
 pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
     // Eight independent accumulators let the compiler vectorise the reduction; fixed-size
     // chunks leave it no bounds checks (indexing by `c * 8 + l` kept it scalar).
@@ -597,6 +649,35 @@ pub(crate) fn random_rows(n: usize, dim: usize, seed: u64) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The scan's AVX2 build (where the CPU has it) keeps the same rows with the same
+    /// similarities, bit for bit, as the portable one.
+    #[test]
+    fn the_avx2_scan_keeps_the_same_rows() {
+        let (dim, rows) = (128, 3000);
+        let buffer = random_rows(rows, dim, 21);
+        let queries = random_rows(4, dim, 22);
+        let keep = |row: usize| row % 7 != 3;
+        let hits = |heap: BinaryHeap<HeapEntry>| -> Vec<(usize, u32, usize)> {
+            let mut hits: Vec<_> = heap
+                .into_iter()
+                .map(|e| (e.0.row, e.0.similarity.to_bits(), e.0.variant))
+                .collect();
+            hits.sort_unstable();
+            hits
+        };
+        let (mut dispatched, mut portable) = (BinaryHeap::new(), BinaryHeap::new());
+        scan_rows(&buffer, dim, 500, &queries, 4, 100, &keep, &mut dispatched);
+        scan_rows_generic(&buffer, dim, 500, &queries, 4, 100, &keep, &mut portable);
+        let (dispatched, portable) = (hits(dispatched), hits(portable));
+        assert_eq!(dispatched.len(), 100);
+        assert!(
+            dispatched
+                .iter()
+                .all(|&(row, _, _)| row >= 500 && row % 7 != 3)
+        );
+        assert_eq!(dispatched, portable);
+    }
 
     /// The dot product at every length around the lane width: the eight lanes summed in
     /// order, then the tail (the order that keeps the scan's scores, and so the retrieved
