@@ -497,6 +497,13 @@ impl EmbeddingIndex {
         if k == 0 || variants == 0 {
             return Vec::new();
         }
+        let scan = Scan {
+            dim,
+            queries,
+            variants,
+            k,
+            keep,
+        };
         let blocks = self.len().div_ceil(BLOCK_ROWS);
         let partial: Vec<Vec<Hit>> = (0..blocks)
             .into_par_iter()
@@ -505,7 +512,7 @@ impl EmbeddingIndex {
                 let end = (start + BLOCK_ROWS).min(self.len());
                 self.block(start..end, buffer);
                 let mut heap: BinaryHeap<HeapEntry> = BinaryHeap::with_capacity(k + 1);
-                scan_rows(buffer, dim, start, queries, variants, k, keep, &mut heap);
+                scan_rows(&scan, buffer, start, &mut heap);
                 heap.into_iter().map(|e| e.0).collect()
             })
             .collect();
@@ -531,73 +538,59 @@ fn encode_rows(rows: &[f32], dtype: IndexDtype) -> Vec<u8> {
     }
 }
 
+/// What the scan's inner loop compares every row with.
+struct Scan<'a> {
+    dim: usize,
+    /// The query variants, `dim` values each.
+    queries: &'a [f32],
+    variants: usize,
+    /// How many rows to keep.
+    k: usize,
+    keep: &'a (dyn Fn(usize) -> bool + Sync),
+}
+
 /// Pushes the rows of `buffer` (row `first` on) that can make the best `k` into `heap`, each
 /// with its best query variant: the scan's inner loop. Compiled for AVX2 where the CPU has it
 /// (twice the lanes for the products; no fused multiply-add, so the similarities, and with
 /// them the candidates, are the same bit for bit either way).
-#[allow(clippy::too_many_arguments)]
-fn scan_rows(
-    buffer: &[f32],
-    dim: usize,
-    first: usize,
-    queries: &[f32],
-    variants: usize,
-    k: usize,
-    keep: &(dyn Fn(usize) -> bool + Sync),
-    heap: &mut BinaryHeap<HeapEntry>,
-) {
+fn scan_rows(scan: &Scan<'_>, buffer: &[f32], first: usize, heap: &mut BinaryHeap<HeapEntry>) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { scan_rows_avx2(buffer, dim, first, queries, variants, k, keep, heap) };
+        return unsafe { scan_rows_avx2(scan, buffer, first, heap) };
     }
-    scan_rows_generic(buffer, dim, first, queries, variants, k, keep, heap)
+    scan_rows_portable(scan, buffer, first, heap)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-fn scan_rows_avx2(
-    buffer: &[f32],
-    dim: usize,
-    first: usize,
-    queries: &[f32],
-    variants: usize,
-    k: usize,
-    keep: &(dyn Fn(usize) -> bool + Sync),
-    heap: &mut BinaryHeap<HeapEntry>,
-) {
-    scan_rows_generic(buffer, dim, first, queries, variants, k, keep, heap)
+fn scan_rows_avx2(scan: &Scan<'_>, buffer: &[f32], first: usize, heap: &mut BinaryHeap<HeapEntry>) {
+    scan_rows_portable(scan, buffer, first, heap)
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn scan_rows_generic(
+fn scan_rows_portable(
+    scan: &Scan<'_>,
     buffer: &[f32],
-    dim: usize,
     first: usize,
-    queries: &[f32],
-    variants: usize,
-    k: usize,
-    keep: &(dyn Fn(usize) -> bool + Sync),
     heap: &mut BinaryHeap<HeapEntry>,
 ) {
+    let dim = scan.dim;
     for (offset, row_values) in buffer.chunks_exact(dim).enumerate() {
         let row = first + offset;
         let mut best = f32::NEG_INFINITY;
         let mut best_variant = 0;
-        for v in 0..variants {
-            let q = &queries[v * dim..(v + 1) * dim];
-            let s = dot(row_values, q);
+        for v in 0..scan.variants {
+            let s = dot(row_values, &scan.queries[v * dim..(v + 1) * dim]);
             if s > best {
                 best = s;
                 best_variant = v;
             }
         }
-        if heap.len() == k && heap.peek().is_some_and(|worst| worst.0.similarity >= best) {
+        if heap.len() == scan.k && heap.peek().is_some_and(|worst| worst.0.similarity >= best) {
             continue;
         }
-        if !keep(row) {
+        if !(scan.keep)(row) {
             continue;
         }
         heap.push(HeapEntry(Hit {
@@ -605,7 +598,7 @@ fn scan_rows_generic(
             similarity: best,
             variant: best_variant,
         }));
-        if heap.len() > k {
+        if heap.len() > scan.k {
             heap.pop();
         }
     }
@@ -666,9 +659,16 @@ mod tests {
             hits.sort_unstable();
             hits
         };
+        let scan = Scan {
+            dim,
+            queries: &queries,
+            variants: 4,
+            k: 100,
+            keep: &keep,
+        };
         let (mut dispatched, mut portable) = (BinaryHeap::new(), BinaryHeap::new());
-        scan_rows(&buffer, dim, 500, &queries, 4, 100, &keep, &mut dispatched);
-        scan_rows_generic(&buffer, dim, 500, &queries, 4, 100, &keep, &mut portable);
+        scan_rows(&scan, &buffer, 500, &mut dispatched);
+        scan_rows_portable(&scan, &buffer, 500, &mut portable);
         let (dispatched, portable) = (hits(dispatched), hits(portable));
         assert_eq!(dispatched.len(), 100);
         assert!(
