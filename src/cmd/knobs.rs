@@ -38,10 +38,10 @@ pub struct Knobs {
     /// Crank samples in stage 1 [default: 200].
     #[arg(help_heading = "Effort", long)]
     pub stage1_steps: Option<usize>,
-    /// Candidates kept for stage 2 [default: 30; fast 6; thorough 150].
+    /// Candidates kept for stage 2 [default: 30; fast 8; thorough 150].
     #[arg(help_heading = "Effort", long)]
     pub keep: Option<usize>,
-    /// BFGS iterations in stage 2 [default: 1500; fast 1000; thorough 2500; reference 150].
+    /// BFGS iterations in stage 2 [default: 1500; fast 1600; thorough 2500; reference 150].
     #[arg(help_heading = "Effort", long)]
     pub stage2_iterations: Option<usize>,
     /// Crank samples in stage 2; the final check always uses 2000 [default: 1000; fast 180;
@@ -49,7 +49,7 @@ pub struct Knobs {
     #[arg(help_heading = "Effort", long)]
     pub stage2_steps: Option<usize>,
     /// Candidates that stage 2's successive halving refines to its end, at least [default:
-    /// twice the solutions asked for; fast 4].
+    /// twice the solutions asked for; fast 2].
     #[arg(help_heading = "Effort", long)]
     pub finalists: Option<usize>,
     /// Shares of the stage-2 iterations in the first two rounds of successive halving
@@ -250,5 +250,58 @@ impl LayerArgs {
             plates: !self.no_plates,
             ..LayerOptions::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every "[default: N; fast N; ...]" in the effort flags' help names each preset's value,
+    /// and a preset it leaves out has the default's: the help repeats the library's presets,
+    /// so it must change with them.
+    #[test]
+    fn effort_help_states_each_presets_value() {
+        let command = <Knobs as clap::Args>::augment_args(clap::Command::new("knobs"));
+        let presets: Vec<(&str, serde_json::Value)> = SynthesisOptions::PRESETS
+            .iter()
+            .map(|(name, _)| {
+                let options = SynthesisOptions::preset(name).unwrap();
+                (*name, serde_json::to_value(options).unwrap())
+            })
+            .collect();
+        let mut checked = 0;
+        for arg in command.get_arguments() {
+            let id = arg.get_id().as_str();
+            let help = arg.get_help().map(|h| h.to_string()).unwrap_or_default();
+            let Some(listed) = help.split("[default: ").nth(1) else {
+                continue;
+            };
+            if presets[0].1.get(id).is_none() || id == "stage2_round_shares" {
+                continue; // a limit, or a value not written as one number
+            }
+            let listed = listed.split(']').next().unwrap();
+            let stated = |preset: &str| -> Option<f64> {
+                listed.split(';').find_map(|part| {
+                    let part = part.trim();
+                    let value = if preset == "default" {
+                        part.split_whitespace().next()
+                    } else {
+                        part.strip_prefix(preset).map(str::trim)
+                    }?;
+                    value.parse().ok()
+                })
+            };
+            for (name, options) in &presets {
+                let actual = options[id].as_f64();
+                let expected = stated(name).or_else(|| {
+                    // Not listed: the default's value, or (finalists) none.
+                    (id != "finalists").then(|| presets[0].1[id].as_f64().unwrap())
+                });
+                assert_eq!(actual, expected, "--{id} for {name}: help says {listed:?}");
+            }
+            checked += 1;
+        }
+        assert!(checked >= 8, "only {checked} effort flags checked");
     }
 }

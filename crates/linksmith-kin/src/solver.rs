@@ -15,16 +15,17 @@ pub struct CrankAngles {
     sin: Vec<f64>,
 }
 
-/// `steps` angles from `start` to `end`, both included, the last exactly `end`.
-fn linspace_angles(start: f64, end: f64, steps: usize) -> Vec<f64> {
+/// `steps` angles from `start` to `end`, both included, the last exactly `end`, and the step
+/// between them (0 for fewer than two).
+fn linspace_angles(start: f64, end: f64, steps: usize) -> (Vec<f64>, f64) {
     match steps {
-        0 => Vec::new(),
-        1 => vec![start],
+        0 => (Vec::new(), 0.0),
+        1 => (vec![start], 0.0),
         _ => {
             let step = (end - start) / (steps - 1) as f64;
             let mut angles: Vec<f64> = (0..steps).map(|k| start + step * k as f64).collect();
             angles[steps - 1] = end;
-            angles
+            (angles, step)
         }
     }
 }
@@ -35,7 +36,7 @@ const ROTATION_RUN: usize = 32;
 impl CrankAngles {
     /// `steps` angles from `start` to `end`, both included (`numpy.linspace`).
     pub fn linspace(start: f64, end: f64, steps: usize) -> Self {
-        Self::from_angles(linspace_angles(start, end, steps))
+        Self::from_angles(linspace_angles(start, end, steps).0)
     }
 
     /// [`Self::linspace`] with the cosines and sines from rotating by the step's,
@@ -45,12 +46,7 @@ impl CrankAngles {
     /// as much there as the Chamfer term. Everything that decides what is valid (the atlas,
     /// the certificate) keeps the direct values.
     pub fn linspace_by_rotation(start: f64, end: f64, steps: usize) -> Self {
-        let angles = linspace_angles(start, end, steps);
-        let step = if steps > 1 {
-            (end - start) / (steps - 1) as f64
-        } else {
-            0.0
-        };
+        let (angles, step) = linspace_angles(start, end, steps);
         let (step_sin, step_cos) = step.sin_cos();
         let mut cos = Vec::with_capacity(steps);
         let mut sin = Vec::with_capacity(steps);

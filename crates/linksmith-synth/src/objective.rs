@@ -624,9 +624,6 @@ pub fn polyline_chamfer(
     smoothing: f64,
     gradient_b: Option<&mut [[f64; 2]]>,
 ) -> f64 {
-    if a.is_empty() || b.is_empty() {
-        return 0.0;
-    }
     let (boxes_a, boxes_b) = (SegmentBoxes::new(a, closed), SegmentBoxes::new(b, closed));
     chamfer_with_boxes((a, &boxes_a), (b, &boxes_b), stride, smoothing, gradient_b)
 }

@@ -829,7 +829,7 @@ pub fn synthesize(
     // fit), unless the time limit is already up.
     let mut rescued = 0;
     if let Some(reserve) = reserve
-        && best_verified_fit(&pass) > POOR_FIT_CD
+        && best_fit(&pass.solutions) > POOR_FIT_CD
         && deadline.is_none_or(|d| Instant::now() < d)
     {
         let reserve = reserve.rank(
@@ -853,7 +853,7 @@ pub fn synthesize(
     // with seeds 1 to 4; docs/RESULTS.md). Runs spend this only where the answer is plainly
     // off, and not past the time limit.
     let mut retried = 0;
-    if best_verified_fit(&pass) > POOR_FIT_CD
+    if best_fit(&pass.solutions) > POOR_FIT_CD
         && first_stage1 > 0
         && deadline.is_none_or(|d| Instant::now() < d)
     {
@@ -883,7 +883,7 @@ pub fn synthesize(
                 .map(|(_, s)| s.clone())
         })
         .collect();
-    drop_poor_beside_good(&mut solutions);
+    drop_far_worse_alternatives(&mut solutions);
     let mut distinct: Vec<Solution> = Vec::new();
     for (_, solution) in solutions {
         if distinct.len() >= options.solutions {
@@ -938,18 +938,14 @@ const ALTERNATIVE_FLOOR_CD: f64 = 0.02;
 /// can pass the check without tracing the target (`fast` on the heart returned three at CD
 /// 0.08 to 0.09 of its size beside its best at 0.0017), and such an alternative only
 /// misleads; alternatives of similar quality are kept whatever the best's.
-fn drop_poor_beside_good(solutions: &mut Vec<(f64, Solution)>) {
-    let best = solutions
-        .iter()
-        .map(|(_, solution)| solution.cd_normalized)
-        .fold(f64::INFINITY, f64::min);
-    let limit = (ALTERNATIVE_FACTOR * best).max(ALTERNATIVE_FLOOR_CD);
+fn drop_far_worse_alternatives(solutions: &mut Vec<(f64, Solution)>) {
+    let limit = (ALTERNATIVE_FACTOR * best_fit(solutions)).max(ALTERNATIVE_FLOOR_CD);
     solutions.retain(|(_, solution)| solution.cd_normalized <= limit);
 }
 
-/// The best normalised CD among a pass's verified solutions (infinite when none passed).
-fn best_verified_fit(pass: &Pass) -> f64 {
-    pass.solutions
+/// The best normalised CD among `solutions` (infinite when there are none).
+fn best_fit(solutions: &[(f64, Solution)]) -> f64 {
+    solutions
         .iter()
         .map(|(_, solution)| solution.cd_normalized)
         .fold(f64::INFINITY, f64::min)
@@ -2100,7 +2096,7 @@ mod tests {
         };
         let kept = |cds: &[f64]| {
             let mut list: Vec<(f64, Solution)> = cds.iter().map(|&cd| (cd, solution(cd))).collect();
-            drop_poor_beside_good(&mut list);
+            drop_far_worse_alternatives(&mut list);
             fits(&list)
         };
         // The heart with `fast`: three early stops far off beside a close fit.
