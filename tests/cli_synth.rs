@@ -506,6 +506,12 @@ fn synth_refuses_out_of_range_limits() {
             1,
         ),
         (&["--units", "milli metres"][..], "units", 1),
+        (
+            &["--dense-oversampling", "0"][..],
+            "dense_oversampling must be in 1..=10",
+            1,
+        ),
+        (&["--dense-oversampling", "11"][..], "dense_oversampling", 1),
     ] {
         let out = scratch().join("bad-limits");
         let output = synth(&example("heart.csv"), &out, args).output().unwrap();

@@ -41,13 +41,17 @@ pub struct Knobs {
     /// Candidates kept for stage 2 [default: 30; fast 8; thorough 150].
     #[arg(help_heading = "Effort", long)]
     pub keep: Option<usize>,
-    /// BFGS iterations in stage 2 [default: 1500; fast 1600; thorough 2500; reference 150].
+    /// BFGS iterations in stage 2 [default: 1500; fast 1800; thorough 2500; reference 150].
     #[arg(help_heading = "Effort", long)]
     pub stage2_iterations: Option<usize>,
     /// Crank samples in stage 2; the final check always uses 2000 [default: 1000; fast 180;
     /// reference 2000].
     #[arg(help_heading = "Effort", long)]
     pub stage2_steps: Option<usize>,
+    /// Points of the objective's dense curves per target point (1..=10; the Chamfer and
+    /// ordered distances compare the curves resampled this densely) [default: 5; fast 3].
+    #[arg(help_heading = "Effort", long)]
+    pub dense_oversampling: Option<usize>,
     /// Candidates that stage 2's successive halving refines to its end, at least [default:
     /// twice the solutions asked for; fast 2].
     #[arg(help_heading = "Effort", long)]
@@ -183,6 +187,7 @@ impl Knobs {
             keep: self.keep.unwrap_or(base.keep),
             stage2_iterations: self.stage2_iterations.unwrap_or(base.stage2_iterations),
             stage2_steps: self.stage2_steps.unwrap_or(base.stage2_steps),
+            dense_oversampling: self.dense_oversampling.unwrap_or(base.dense_oversampling),
             finalists: self.finalists.or(base.finalists),
             stage2_round_shares: self.stage2_round_shares.unwrap_or(base.stage2_round_shares),
             max_joints: self.max_joints.first().copied(),

@@ -315,7 +315,13 @@ impl Retriever for ExactRetriever {
         let rows = self.shard_rows.max(1);
         let shards = atlas.len().div_ceil(rows);
         (0..shards).into_par_iter().for_each_init(
-            || (Plan::new(self.resolution), Vec::new(), Vec::new()),
+            || {
+                (
+                    Plan::new(self.resolution),
+                    Vec::with_capacity(rows),
+                    Vec::new(),
+                )
+            },
             |(plan, bounds, found): &mut (Plan, Vec<(f64, u32)>, Vec<Candidate>), shard| {
                 let start = shard * rows;
                 let end = (start + rows).min(atlas.len());

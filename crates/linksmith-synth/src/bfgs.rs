@@ -344,10 +344,11 @@ mod tests {
                 steps: 120,
                 od_weight: 0.25,
                 chamfer_smoothing: 0.01,
+                ..ObjectiveOptions::default()
             },
         );
         let options = BfgsOptions::default();
-        let mut scratch = Scratch::new(target.len());
+        let mut scratch = Scratch::new(dense.len());
         let x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
         let mut state = State::new(x);
         run(&problem, &mut state, 3, &options, &mut scratch, None);

@@ -11,11 +11,12 @@
 //! the final check does, so the objective measures shape and not how fast the crank drives
 //! the joint along it. Then `value = CD + od_weight * OD_raw`:
 //! - OD_raw (no `2 pi` factor) between the target and the path, both resampled to
-//!   `OD_OVERSAMPLING` times the target's point count: the minimum over cyclic shifts and
+//!   [`ObjectiveOptions::oversampling`] (by default [`OD_OVERSAMPLING`]) times the target's
+//!   point count: the minimum over cyclic shifts and
 //!   directions (closed) or over the two directions with ends matched (open). Whole-point
 //!   shifts leave up to half a spacing of sliding between two samplings of one curve; the
 //!   oversampling makes that floor negligible.
-//! - CD between every `OD_OVERSAMPLING`-th point of each curve and the other curve's dense
+//! - CD between every `oversampling`-th point of each curve and the other curve's dense
 //!   polyline, rather than its nearest sample: two samplings of the same curve then score
 //!   (nearly) zero, instead of a floor of about a quarter of the spacing.
 
@@ -26,8 +27,12 @@ use linksmith_kin::{Adjoint, CrankAngles, Linkage, Trajectories, backward, simul
 
 use crate::penalty::Penalties;
 
-/// Points of the ordered-distance comparison per target point.
+/// Points of the ordered-distance comparison per target point, by default.
 pub const OD_OVERSAMPLING: usize = 5;
+
+fn default_oversampling() -> usize {
+    OD_OVERSAMPLING
+}
 
 /// Objective settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -41,6 +46,14 @@ pub struct ObjectiveOptions {
     /// where the target has unit RMS radius): smooth at zero, so BFGS keeps converging fast
     /// when the path nearly lies on the target. 0 gives the plain Chamfer distance.
     pub chamfer_smoothing: f64,
+    /// Points of the dense curves compared per target point: the dense target passed to
+    /// [`Problem::new`] has this density, the path is resampled to as many points, and the
+    /// Chamfer term takes every `oversampling`-th point of each against the other's dense
+    /// polyline. Fewer is cheaper per evaluation (the nearest-segment search, the resampler
+    /// and the ordered distance scale with it) and leaves a floor `oversampling^2` times
+    /// below the sampled polyline's chord error instead of 25 times.
+    #[serde(default = "default_oversampling")]
+    pub oversampling: usize,
 }
 
 impl Default for ObjectiveOptions {
@@ -49,6 +62,7 @@ impl Default for ObjectiveOptions {
             steps: 2000,
             od_weight: 0.25,
             chamfer_smoothing: 0.0,
+            oversampling: OD_OVERSAMPLING,
         }
     }
 }
@@ -61,6 +75,7 @@ pub struct Problem<'a> {
     steps: usize,
     od_weight: f64,
     chamfer_smoothing: f64,
+    oversampling: usize,
     fixed_angles: Option<CrankAngles>,
     penalties: Penalties,
     edges: &'a [[usize; 2]],
@@ -85,9 +100,8 @@ pub struct Scratch {
 }
 
 impl Scratch {
-    /// Buffers for targets of `target_points` points (dense targets of
-    /// `OD_OVERSAMPLING * target_points`).
-    pub fn new(target_points: usize) -> Self {
+    /// Buffers for dense targets of `dense_points` points.
+    pub fn new(dense_points: usize) -> Self {
         Self {
             paths: Trajectories::default(),
             adjoint: Adjoint::default(),
@@ -98,7 +112,7 @@ impl Scratch {
             od_path: Vec::new(),
             od_gradient: Vec::new(),
             scaled_od_gradient: Vec::new(),
-            plan: OrderedDistancePlan::new((OD_OVERSAMPLING * target_points).max(1))
+            plan: OrderedDistancePlan::new(dense_points.max(1))
                 .expect("a plan for a positive point count"),
             resampler: ArcResampler::default(),
             path_boxes: SegmentBoxes::default(),
@@ -119,8 +133,8 @@ pub struct ObjectiveParts {
 
 impl<'a> Problem<'a> {
     /// A problem over `linkage` tracing `dense_target` (working frame: the target at
-    /// `OD_OVERSAMPLING` times its point density, `OD_OVERSAMPLING * M` points when closed,
-    /// `OD_OVERSAMPLING * (M - 1) + 1` when open), sampling the crank at `options.steps`
+    /// `k = options.oversampling` times its point density, `k M` points when closed,
+    /// `k (M - 1) + 1` when open), sampling the crank at `options.steps`
     /// angles (at least 8).
     pub fn new(
         linkage: &'a Linkage,
@@ -147,6 +161,7 @@ impl<'a> Problem<'a> {
             steps,
             od_weight: options.od_weight,
             chamfer_smoothing: options.chamfer_smoothing,
+            oversampling: options.oversampling.max(1),
             fixed_angles,
             penalties: Penalties::default(),
             edges: &[],
@@ -237,7 +252,7 @@ impl<'a> Problem<'a> {
         let chamfer = chamfer_with_boxes(
             (self.dense_target, &self.target_boxes),
             (&scratch.od_path, &scratch.path_boxes),
-            OD_OVERSAMPLING,
+            self.oversampling,
             self.chamfer_smoothing,
             want_gradient.then_some(&mut scratch.od_gradient[..]),
         );
@@ -743,6 +758,17 @@ mod tests {
         check_gradient_with(closed, seed, None);
     }
 
+    /// The fast preset's coarser comparison (3 dense points per target point) has the same
+    /// exact gradient, open and closed.
+    #[test]
+    fn gradient_at_a_coarser_oversampling_matches_finite_differences() {
+        for seed in 0..3 {
+            check_gradient_at(true, seed, None, 3);
+            check_gradient_at(false, seed, None, 3);
+        }
+        check_gradient_at(false, 3, Some(1.0), 2);
+    }
+
     /// Limits that every term violates somewhere on the test mechanisms: a strict
     /// transmission barrier, a box smaller than the motion, a ground box around one corner,
     /// long shortest links.
@@ -773,6 +799,10 @@ mod tests {
 
     /// `penalty_scale`: with every penalty active at this scale ([`Penalties::scaled`]).
     fn check_gradient_with(closed: bool, seed: u64, penalty_scale: Option<f64>) {
+        check_gradient_at(closed, seed, penalty_scale, OD_OVERSAMPLING);
+    }
+
+    fn check_gradient_at(closed: bool, seed: u64, penalty_scale: Option<f64>, oversampling: usize) {
         let mechanism = nine_joints(seed);
         let linkage = Linkage::new(&mechanism);
         // A target near the mechanism's own path, so the matched pairs are stable.
@@ -790,9 +820,9 @@ mod tests {
             })
             .collect();
         let dense_points = if closed {
-            OD_OVERSAMPLING * target.len()
+            oversampling * target.len()
         } else {
-            OD_OVERSAMPLING * (target.len() - 1) + 1
+            oversampling * (target.len() - 1) + 1
         };
         let dense = linksmith_curve::resample(&target, dense_points, closed);
         let problem = Problem::new(
@@ -803,6 +833,7 @@ mod tests {
                 steps: 160,
                 od_weight: 0.25,
                 chamfer_smoothing: 0.01,
+                oversampling,
             },
         );
         let problem = if let Some(penalty_scale) = penalty_scale {
@@ -814,7 +845,7 @@ mod tests {
         if !closed {
             x.extend([0.2, 4.0]);
         }
-        let mut scratch = Scratch::new(target.len());
+        let mut scratch = Scratch::new(dense.len());
         let mut gradient = vec![0.0; problem.dimension()];
         let _ = &target;
         if penalty_scale.is_some() {
@@ -878,9 +909,10 @@ mod tests {
             steps: 120,
             od_weight: 0.25,
             chamfer_smoothing: 0.01,
+            ..ObjectiveOptions::default()
         };
         let x: Vec<f64> = mechanism.positions().iter().flatten().copied().collect();
-        let mut scratch = Scratch::new(40);
+        let mut scratch = Scratch::new(target.len());
         let run = |scale: f64, scratch: &mut Scratch| {
             let problem = Problem::new(&linkage, &target, true, options)
                 .with_penalties(violated_everywhere(scale), mechanism.edges());

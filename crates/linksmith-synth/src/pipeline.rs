@@ -45,6 +45,10 @@ pub struct SynthesisOptions {
     pub stage2_iterations: usize,
     /// Crank samples in stage 2.
     pub stage2_steps: usize,
+    /// Points of the objective's dense curves per target point, in both stages
+    /// ([`ObjectiveOptions::oversampling`]): 5 by default, fewer is cheaper per evaluation.
+    #[serde(default = "default_dense_oversampling")]
+    pub dense_oversampling: usize,
     /// Candidates that stage 2's successive halving refines to its end, at least (`None`:
     /// twice `solutions`); the rest stop after the first or second round and are still
     /// checked and returned if they pass.
@@ -105,6 +109,9 @@ pub struct SynthesisOptions {
     pub time_limit_s: Option<f64>,
 }
 
+/// Largest [`SynthesisOptions::dense_oversampling`] accepted (denser only costs time).
+pub const MAX_DENSE_OVERSAMPLING: usize = 10;
+
 /// Longest time limit accepted, seconds (a day).
 pub const MAX_TIME_LIMIT_S: f64 = 86_400.0;
 /// Default smallest transmission angle, degrees (measured trade-off: docs/RESULTS.md).
@@ -131,6 +138,10 @@ const STAGE1_PENALTY_SCALE: f64 = 0.1;
 /// end: on the alphabet's hardest strokes the best candidate's objective still fell by a
 /// fifth over the last hundred of 1000 iterations, and 200 / 300 / 1000 iterations beat
 /// 200 / 300 / 500 by a third in mean CD over five seeds (docs/RESULTS.md).
+fn default_dense_oversampling() -> usize {
+    crate::objective::OD_OVERSAMPLING
+}
+
 fn default_round_shares() -> [f64; 2] {
     [2.0 / 15.0, 3.0 / 15.0]
 }
@@ -161,6 +172,7 @@ impl Default for SynthesisOptions {
             keep: 30,
             stage2_iterations: 1500,
             stage2_steps: 1000,
+            dense_oversampling: default_dense_oversampling(),
             finalists: None,
             stage2_round_shares: default_round_shares(),
             solutions: 5,
@@ -192,7 +204,7 @@ impl SynthesisOptions {
         ),
         (
             "fast",
-            "about a second: 8 of 1000 retrieved candidates refined at 180 crank samples, the best 2 of them 1600 iterations, for drawing and previews",
+            "about a second: 8 of 1000 retrieved candidates refined at 180 crank samples, the best 2 of them 1800 iterations, curves compared at 3 points per target point, for drawing and previews",
         ),
         (
             "thorough",
@@ -216,22 +228,29 @@ impl SynthesisOptions {
     }
 
     /// About a second per curve on two cores: 1000 retrieved, 60 re-ranked, the best 8 of
-    /// stage 1 refined at 180 crank samples by successive halving over 1600 iterations (320
-    /// for all 8, 480 for the best 4, 800 for the best 2). Iterations pay more than crank
+    /// stage 1 refined at 180 crank samples by successive halving over 1800 iterations (360
+    /// for all 8, 540 for the best 4, 900 for the best 2), comparing curves at 3 dense points
+    /// per target point instead of 5. Iterations pay more than crank
     /// samples here: against 500 iterations at 300 samples (the same second) the error on the
     /// alphabet's strokes fell about threefold. Once the objective cost about a quarter less
     /// per evaluation, the second held two more candidates and 600 more iterations, with the
     /// last round narrowed to 2: mean CD on the alphabet's strokes 0.0146 -> 0.0103 over seeds
     /// 0 and 1 (docs/RESULTS.md). The wider retrieval steadies the retracing strokes W and Y
     /// (CD 0.04 to 0.26 and 0.02 to 0.39 over five seeds with 600 retrieved); its re-ranking's
-    /// cost is paid by refining only the sub-arcs still in contention.
+    /// cost is paid by refining only the sub-arcs still in contention. The coarser comparison
+    /// costs both stages a sixth to a quarter per evaluation for much the same fit (3 points
+    /// at 1600 iterations: mean CD on the strokes 0.0102 -> 0.0104 over seeds 0 and 1, micp8
+    /// 0.0399 -> 0.0413; 2 points: 0.0121); 200 more iterations spend part of the time
+    /// saved (strokes 0.0096, micp8 0.0409; median 0.80 s against 0.89 s before, the two run
+    /// interleaved).
     pub fn fast() -> Self {
         Self {
             retrieve: 1000,
             rerank: 60,
             keep: 8,
-            stage2_iterations: 1600,
+            stage2_iterations: 1800,
             stage2_steps: 180,
+            dense_oversampling: 3,
             finalists: Some(2),
             // Measured with 4 of 6 refined to the end: moving iterations from the first
             // rounds to the last made the alphabet's strokes worse (mean CD 0.0151 -> 0.0166
@@ -289,6 +308,15 @@ impl SynthesisOptions {
                 "stage2_round_shares",
                 format!(
                     "stage2_round_shares must be two shares above 0 that sum to less than 1, got {first} and {second}"
+                ),
+            );
+        }
+        if !(1..=MAX_DENSE_OVERSAMPLING).contains(&self.dense_oversampling) {
+            return bad(
+                "dense_oversampling",
+                format!(
+                    "dense_oversampling must be in 1..={MAX_DENSE_OVERSAMPLING}, got {}",
+                    self.dense_oversampling
                 ),
             );
         }
@@ -718,6 +746,15 @@ pub fn synthesize(
 ) -> Result<SynthesisResult> {
     options.validate()?;
     let started = Instant::now();
+    // The objective's dense target at the run's comparison density (`Target::new` builds it
+    // at the default one).
+    let resampled;
+    let target = if options.dense_oversampling == crate::objective::OD_OVERSAMPLING {
+        target
+    } else {
+        resampled = target.with_oversampling(options.dense_oversampling);
+        &resampled
+    };
     let deadline = options
         .time_limit_s
         .map(|s| started + std::time::Duration::from_secs_f64(s));
@@ -1723,6 +1760,7 @@ fn refine_all(
         steps,
         od_weight: options.od_weight,
         chamfer_smoothing: options.chamfer_smoothing,
+        oversampling: options.dense_oversampling,
     };
     // Only observed (never read back), so the results do not depend on the order in which
     // candidates finish; the lock keeps the reported values falling.
@@ -1730,7 +1768,7 @@ fn refine_all(
     seeds
         .into_par_iter()
         .map_init(
-            || Scratch::new(target.points.len()),
+            || Scratch::new(target.dense.len()),
             |scratch, mut seed| {
                 if !cancel.load(Ordering::Relaxed) {
                     let problem =

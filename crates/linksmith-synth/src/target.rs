@@ -20,7 +20,8 @@ pub struct Target {
     /// `TARGET_POINTS` equidistant points, centred, unit RMS radius (the working frame).
     pub points: Vec<[f64; 2]>,
     /// The same curve `OD_OVERSAMPLING` times as densely sampled (every
-    /// `OD_OVERSAMPLING`-th point is a point of `points`), for the ordered distance.
+    /// `OD_OVERSAMPLING`-th point is a point of `points`), for the objective; another density
+    /// through [`Target::with_oversampling`].
     pub dense: Vec<[f64; 2]>,
     /// Maps the working frame back to the user's units.
     pub to_user: Similarity,
@@ -51,12 +52,7 @@ impl Target {
     ) -> Result<Self> {
         linksmith_curve::io::validate(&raw, name).map_err(|e| Error::Target(e.to_string()))?;
         let closed = closed.unwrap_or_else(|| detect_closed(&raw).closed);
-        let dense_points = if closed {
-            OD_OVERSAMPLING * TARGET_POINTS
-        } else {
-            OD_OVERSAMPLING * (TARGET_POINTS - 1) + 1
-        };
-        let dense_raw = resample(&raw, dense_points, closed);
+        let dense_raw = resample(&raw, dense_points(OD_OVERSAMPLING, closed), closed);
         let resampled: Vec<[f64; 2]> = dense_raw.iter().step_by(OD_OVERSAMPLING).copied().collect();
         let center = centroid(&resampled);
         let scale = rms_radius(&resampled);
@@ -111,6 +107,39 @@ impl Target {
     }
 }
 
+impl Target {
+    /// The same target with `dense` at `oversampling` points per point of `points` (the
+    /// objective's comparison density, `ObjectiveOptions::oversampling`), resampled from the
+    /// given points as [`Target::new`] does; `OD_OVERSAMPLING` gives `dense` unchanged.
+    pub fn with_oversampling(&self, oversampling: usize) -> Target {
+        let oversampling = oversampling.max(1);
+        let dense_raw = resample(
+            &self.raw,
+            dense_points(oversampling, self.closed),
+            self.closed,
+        );
+        let [cx, cy] = self.to_user.translation;
+        let dense = dense_raw
+            .iter()
+            .map(|p| [(p[0] - cx) / self.scale, (p[1] - cy) / self.scale])
+            .collect();
+        Target {
+            dense,
+            ..self.clone()
+        }
+    }
+}
+
+/// Points of a dense target at `oversampling` points per target point (an open stroke
+/// keeps its two ends).
+fn dense_points(oversampling: usize, closed: bool) -> usize {
+    if closed {
+        oversampling * TARGET_POINTS
+    } else {
+        oversampling * (TARGET_POINTS - 1) + 1
+    }
+}
+
 /// Centred, unit-RMS copy of `points` and the transform back to their frame.
 fn normalised(points: &[[f64; 2]]) -> (Vec<[f64; 2]>, Similarity) {
     let c = centroid(points);
@@ -126,4 +155,43 @@ fn normalised(points: &[[f64; 2]]) -> (Vec<[f64; 2]>, Similarity) {
         .map(|p| [(p[0] - c[0]) / s, (p[1] - c[1]) / s])
         .collect();
     (normalised, back)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wobbly(n: usize) -> Vec<[f64; 2]> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 / n as f64 * std::f64::consts::TAU;
+                [3.0 + 2.0 * t.cos() + 0.3 * (3.0 * t).sin(), -1.0 + t.sin()]
+            })
+            .collect()
+    }
+
+    /// At the default density the dense curve is the one `new` built; at another, every
+    /// `k`-th dense point is still a point of the target, in the same working frame.
+    #[test]
+    fn a_coarser_dense_target_passes_through_the_target_points() {
+        for closed in [true, false] {
+            let target = Target::new("wobbly", wobbly(157), Some(closed), 0).unwrap();
+            assert_eq!(
+                target.with_oversampling(OD_OVERSAMPLING).dense,
+                target.dense
+            );
+            for k in [1, 2, 3] {
+                let coarse = target.with_oversampling(k);
+                assert_eq!(coarse.dense.len(), dense_points(k, closed));
+                for (i, p) in coarse.dense.iter().step_by(k).enumerate() {
+                    let q = target.points[i];
+                    assert!(
+                        (p[0] - q[0]).hypot(p[1] - q[1]) < 1e-9,
+                        "closed {closed}, k {k}, point {i}: {p:?} against {q:?}"
+                    );
+                }
+                assert_eq!(coarse.points, target.points);
+            }
+        }
+    }
 }
