@@ -123,6 +123,8 @@ const FRONT_RETRIEVE: usize = 100;
 /// A best verified fit worse than this (CD over the target's RMS radius: a tenth of its
 /// size, plainly visible) also sends the reserve through refinement.
 const POOR_FIT_CD: f64 = 0.1;
+/// How many times `retrieve` a poor fit's wider look asks the retriever for.
+const WIDEN_FACTOR: usize = 3;
 /// Factor on the buildability penalties in stage 1 (stage 2 has them in full).
 ///
 /// Raw atlas mechanisms start with penalties of 2 to 4000 against fits of 0.3 to 0.7: at
@@ -521,6 +523,10 @@ pub struct StageCounts {
     /// moves them, because the best fit was still poor after the first list and the reserve
     /// (0: not needed); included in `stage1`.
     pub retried: usize,
+    /// Candidates of a wider retrieval (`WIDEN_FACTOR` times `retrieve`, those not refined
+    /// before) refined because the best fit was still poor after the retry (0: not needed);
+    /// included in `stage1`.
+    pub widened: usize,
 }
 
 /// Why refined candidates were refused by the final check.
@@ -865,6 +871,8 @@ pub fn synthesize(
     // flat stretch of a large loop, where the few candidates that pass were pulled in to
     // fit), unless the time limit is already up.
     let mut rescued = 0;
+    // Every atlas mechanism refined so far (the front's too), which a wider look skips.
+    let mut refined: std::collections::HashSet<usize> = ranked.iter().map(|r| r.1).collect();
     if let Some(reserve) = reserve
         && best_fit(&pass.solutions) > POOR_FIT_CD
         && deadline.is_none_or(|d| Instant::now() < d)
@@ -878,6 +886,7 @@ pub fn synthesize(
             cancel,
         );
         check_cancel()?;
+        refined.extend(reserve.iter().map(|r| r.1));
         if !reserve.is_empty() {
             let second = run.refine_and_check(atlas, &reserve)?;
             rescued = second.stage1;
@@ -905,6 +914,39 @@ pub fn synthesize(
         let again = retry.refine_and_check(atlas, &ranked)?;
         retried = again.stage1;
         pass.add(again);
+    }
+    // Still only poor fits: the fits within the limits lie deeper in the retrieval's order
+    // than the first list reached. The retriever is asked for WIDEN_FACTOR times as many
+    // candidates, and those not refined yet are re-ranked and refined as the first list was.
+    // (`default` on K, seeds 0 to 4: the first list's compact candidates all end at CD 0.17
+    // to 0.24 for three seeds; `thorough`'s 4000 retrieved hold fits at 0.012 to 0.04 that
+    // 1500 do not.)
+    let mut widened = 0;
+    if best_fit(&pass.solutions) > POOR_FIT_CD
+        && first_stage1 > 0
+        && deadline.is_none_or(|d| Instant::now() < d)
+    {
+        let wide: Vec<linksmith_retrieve::Candidate> = retriever
+            .retrieve(atlas, &query, WIDEN_FACTOR * options.retrieve)?
+            .into_iter()
+            .filter(|candidate| !refined.contains(&candidate.atlas_index))
+            .collect();
+        check_cancel()?;
+        let (list, _) = rerank(
+            target,
+            atlas,
+            &wide,
+            options,
+            options.rerank,
+            &limits,
+            cancel,
+        );
+        check_cancel()?;
+        if !list.is_empty() {
+            let deeper = run.refine_and_check(atlas, &list)?;
+            widened = deeper.stage1;
+            pass.add(deeper);
+        }
     }
     let mut solutions = std::mem::take(&mut pass.solutions);
     solutions.sort_by(|a, b| {
@@ -960,6 +1002,7 @@ pub fn synthesize(
             rejected: pass.rejected,
             rescued,
             retried,
+            widened,
         },
         front,
     })

@@ -157,8 +157,9 @@ fn a_known_atlas_path_is_recovered() {
     // floor of about half the point spacing; against the polyline it is essentially zero.
     assert!(best.cd_normalized < 5e-3, "CD {}", best.cd_normalized);
     assert!(best.od_normalized < 1e-4, "OD {}", best.od_normalized);
-    // A good fit is not refined again.
+    // A good fit is not refined again, nor looked for deeper.
     assert_eq!(result.counts.retried, 0, "{:?}", result.counts);
+    assert_eq!(result.counts.widened, 0, "{:?}", result.counts);
     let m = &best.mechanism;
     let mut paths = Trajectories::default();
     simulate(
@@ -288,9 +289,10 @@ fn a_poor_fit_from_the_first_list_is_improved_from_the_reserve() {
 
 /// A target that nothing in the small atlas fits (a five-pointed star traced as one
 /// loop) leaves a poor best fit after the first list: the same list is refined once more
-/// from moved starts, and every solution returned still turns.
+/// from moved starts, then a wider retrieval's candidates not refined yet, and every
+/// solution returned still turns.
 #[test]
-fn a_poor_best_fit_is_retried_from_moved_starts() {
+fn a_poor_best_fit_is_retried_then_looked_for_deeper() {
     let star: Vec<[f64; 2]> = (0..400)
         .map(|i| {
             let t = TAU * i as f64 / 400.0;
@@ -309,6 +311,14 @@ fn a_poor_best_fit_is_retried_from_moved_starts() {
     assert!(
         counts.retried > 0 && counts.retried < counts.stage1,
         "{counts:?}"
+    );
+    // The wider look asks for three times `retrieve` (60) and skips the 20 refined, so
+    // it re-ranks fresh candidates into a list as long as the first.
+    assert_eq!(counts.widened, small_options().rerank, "{counts:?}");
+    assert_eq!(
+        counts.stage1,
+        2 * counts.retried + counts.rescued + counts.widened,
+        "the first list, its retry, the rescue and the wider list: {counts:?}"
     );
     assert_no_locking(&result);
 }
