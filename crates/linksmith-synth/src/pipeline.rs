@@ -125,6 +125,12 @@ const FRONT_RETRIEVE: usize = 100;
 const POOR_FIT_CD: f64 = 0.1;
 /// How many times `retrieve` a poor fit's wider look asks the retriever for.
 const WIDEN_FACTOR: usize = 3;
+
+/// The default comparison density of [`SynthesisOptions::dense_oversampling`].
+fn default_dense_oversampling() -> usize {
+    crate::objective::OD_OVERSAMPLING
+}
+
 /// Factor on the buildability penalties in stage 1 (stage 2 has them in full).
 ///
 /// Raw atlas mechanisms start with penalties of 2 to 4000 against fits of 0.3 to 0.7: at
@@ -140,10 +146,6 @@ const STAGE1_PENALTY_SCALE: f64 = 0.1;
 /// end: on the alphabet's hardest strokes the best candidate's objective still fell by a
 /// fifth over the last hundred of 1000 iterations, and 200 / 300 / 1000 iterations beat
 /// 200 / 300 / 500 by a third in mean CD over five seeds (docs/RESULTS.md).
-fn default_dense_oversampling() -> usize {
-    crate::objective::OD_OVERSAMPLING
-}
-
 fn default_round_shares() -> [f64; 2] {
     [2.0 / 15.0, 3.0 / 15.0]
 }
@@ -500,7 +502,7 @@ pub struct SynthesisResult {
 /// Candidate counts per stage.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct StageCounts {
-    /// Returned by the retriever.
+    /// Returned by the retriever (distinct candidates over every retrieval of the run).
     pub retrieved: usize,
     /// Refined in stage 1 (feasible starts).
     pub stage1: usize,
@@ -915,23 +917,23 @@ pub fn synthesize(
         retried = again.stage1;
         pass.add(again);
     }
-    // Still only poor fits: the fits within the limits lie deeper in the retrieval's order
-    // than the first list reached. The retriever is asked for WIDEN_FACTOR times as many
+    // Still only poor fits: the fits within the limits may lie deeper in the retrieval's
+    // order than the first list reached (`thorough`'s 4000 retrieved hold K's best). The retriever is asked for WIDEN_FACTOR times as many
     // candidates, and those not refined yet are re-ranked and refined as the first list was.
-    // (`default` on K, seeds 0 to 4: the first list's compact candidates all end at CD 0.17
-    // to 0.24 for three seeds; `thorough`'s 4000 retrieved hold fits at 0.012 to 0.04 that
-    // 1500 do not.)
+    // On the alphabet only K and X come this far. `default` on K, seeds 0 to 4: CD 0.17,
+    // 0.24, 0.06, 0.24, 0.04 before, 0.18, 0.07, 0.06, 0.04, 0.04 with it; `thorough` on X
+    // (12000 retrieved): 0.78 -> 0.040, within the limits (docs/RESULTS.md).)
     let mut widened = 0;
+    let mut widened_retrieved = 0;
     if best_fit(&pass.solutions) > POOR_FIT_CD
         && first_stage1 > 0
         && deadline.is_none_or(|d| Instant::now() < d)
     {
-        let wide: Vec<linksmith_retrieve::Candidate> = retriever
-            .retrieve(atlas, &query, WIDEN_FACTOR * options.retrieve)?
-            .into_iter()
-            .filter(|candidate| !refined.contains(&candidate.atlas_index))
-            .collect();
+        let mut wide = retriever.retrieve(atlas, &query, WIDEN_FACTOR * options.retrieve)?;
         check_cancel()?;
+        // The retrievers return the best first, so the first retrieval's are among these.
+        widened_retrieved = wide.len().saturating_sub(counts_retrieved);
+        wide.retain(|candidate| !refined.contains(&candidate.atlas_index));
         let (list, _) = rerank(
             target,
             atlas,
@@ -975,7 +977,7 @@ pub fn synthesize(
     if distinct.is_empty() {
         return Err(Error::NoSolution(format!(
             "{} retrieved, {} refined, {} checked at {} angles and between them: {}{}",
-            counts_retrieved + front_extra,
+            counts_retrieved + front_extra + widened_retrieved,
             pass.stage1,
             pass.stage2,
             crate::score::CHECK_STEPS,
@@ -993,7 +995,7 @@ pub fn synthesize(
         },
         candidates,
         counts: StageCounts {
-            retrieved: counts_retrieved + front_extra,
+            retrieved: counts_retrieved + front_extra + widened_retrieved,
             stage1: pass.stage1,
             stage2: pass.stage2,
             stage1_evaluations: pass.stage1_evaluations,
