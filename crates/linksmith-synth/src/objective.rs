@@ -30,7 +30,8 @@ use crate::penalty::Penalties;
 /// Points of the ordered-distance comparison per target point, by default.
 pub const OD_OVERSAMPLING: usize = 5;
 
-fn default_oversampling() -> usize {
+/// [`OD_OVERSAMPLING`], for serde defaults.
+pub(crate) fn default_oversampling() -> usize {
     OD_OVERSAMPLING
 }
 

@@ -47,7 +47,7 @@ pub struct SynthesisOptions {
     pub stage2_steps: usize,
     /// Points of the objective's dense curves per target point, in both stages
     /// ([`ObjectiveOptions::oversampling`]): 5 by default, fewer is cheaper per evaluation.
-    #[serde(default = "default_dense_oversampling")]
+    #[serde(default = "crate::objective::default_oversampling")]
     pub dense_oversampling: usize,
     /// Candidates that stage 2's successive halving refines to its end, at least (`None`:
     /// twice `solutions`); the rest stop after the first or second round and are still
@@ -126,11 +126,6 @@ const POOR_FIT_CD: f64 = 0.1;
 /// How many times `retrieve` a poor fit's wider look asks the retriever for.
 const WIDEN_FACTOR: usize = 3;
 
-/// The default comparison density of [`SynthesisOptions::dense_oversampling`].
-fn default_dense_oversampling() -> usize {
-    crate::objective::OD_OVERSAMPLING
-}
-
 /// Factor on the buildability penalties in stage 1 (stage 2 has them in full).
 ///
 /// Raw atlas mechanisms start with penalties of 2 to 4000 against fits of 0.3 to 0.7: at
@@ -176,7 +171,7 @@ impl Default for SynthesisOptions {
             keep: 30,
             stage2_iterations: 1500,
             stage2_steps: 1000,
-            dense_oversampling: default_dense_oversampling(),
+            dense_oversampling: crate::objective::OD_OVERSAMPLING,
             finalists: None,
             stage2_round_shares: default_round_shares(),
             solutions: 5,
@@ -868,6 +863,11 @@ pub fn synthesize(
     };
     let mut pass = run.refine_and_check(atlas, &ranked)?;
     let first_stage1 = pass.stage1;
+    // What sends a run on to each next pass below: only poor fits so far (or none), and time
+    // left under the limit.
+    let still_poor = |pass: &Pass| {
+        best_fit(&pass.solutions) > POOR_FIT_CD && deadline.is_none_or(|d| Instant::now() < d)
+    };
     // Nothing passed, or only poor fits: the reserve's compact candidates get the same
     // refinement once (a stroke whose best fits all sprawl, like a straight line fitted by a
     // flat stretch of a large loop, where the few candidates that pass were pulled in to
@@ -876,8 +876,7 @@ pub fn synthesize(
     // Every atlas mechanism refined so far (the front's too), which a wider look skips.
     let mut refined: std::collections::HashSet<usize> = ranked.iter().map(|r| r.1).collect();
     if let Some(reserve) = reserve
-        && best_fit(&pass.solutions) > POOR_FIT_CD
-        && deadline.is_none_or(|d| Instant::now() < d)
+        && still_poor(&pass)
     {
         let reserve = reserve.rank(
             &ranked[..first_listed],
@@ -901,10 +900,7 @@ pub fn synthesize(
     // with seeds 1 to 4; docs/RESULTS.md). Runs spend this only where the answer is plainly
     // off, and not past the time limit.
     let mut retried = 0;
-    if best_fit(&pass.solutions) > POOR_FIT_CD
-        && first_stage1 > 0
-        && deadline.is_none_or(|d| Instant::now() < d)
-    {
+    if first_stage1 > 0 && still_poor(&pass) {
         let retry_options = SynthesisOptions {
             seed: options.seed.wrapping_add(1).max(1),
             ..options.clone()
@@ -918,17 +914,15 @@ pub fn synthesize(
         pass.add(again);
     }
     // Still only poor fits: the fits within the limits may lie deeper in the retrieval's
-    // order than the first list reached (`thorough`'s 4000 retrieved hold K's best). The retriever is asked for WIDEN_FACTOR times as many
-    // candidates, and those not refined yet are re-ranked and refined as the first list was.
-    // On the alphabet only K and X come this far. `default` on K, seeds 0 to 4: CD 0.17,
+    // order than the first list reached (`thorough`'s 4000 retrieved hold K's best). The
+    // retriever is asked for WIDEN_FACTOR times as many candidates, and those not refined
+    // yet are re-ranked and refined as the first list was. Only K and X come this far on the
+    // alphabet. `default` on K, seeds 0 to 4: CD 0.17,
     // 0.24, 0.06, 0.24, 0.04 before, 0.18, 0.07, 0.06, 0.04, 0.04 with it; `thorough` on X
-    // (12000 retrieved): 0.78 -> 0.040, within the limits (docs/RESULTS.md).)
+    // (12000 retrieved): 0.78 -> 0.040, within the limits (docs/RESULTS.md).
     let mut widened = 0;
     let mut widened_retrieved = 0;
-    if best_fit(&pass.solutions) > POOR_FIT_CD
-        && first_stage1 > 0
-        && deadline.is_none_or(|d| Instant::now() < d)
-    {
+    if first_stage1 > 0 && still_poor(&pass) {
         let mut wide = retriever.retrieve(atlas, &query, WIDEN_FACTOR * options.retrieve)?;
         check_cancel()?;
         // The retrievers return the best first, so the first retrieval's are among these.

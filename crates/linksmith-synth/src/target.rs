@@ -61,14 +61,8 @@ impl Target {
                 "{name}: the curve has no extent (RMS radius {scale})"
             )));
         }
-        let points: Vec<[f64; 2]> = resampled
-            .iter()
-            .map(|p| [(p[0] - center[0]) / scale, (p[1] - center[1]) / scale])
-            .collect();
-        let dense: Vec<[f64; 2]> = dense_raw
-            .iter()
-            .map(|p| [(p[0] - center[0]) / scale, (p[1] - center[1]) / scale])
-            .collect();
+        let points = to_working(&resampled, center, scale);
+        let dense = to_working(&dense_raw, center, scale);
         let to_user = Similarity {
             translation: center,
             scale,
@@ -105,9 +99,7 @@ impl Target {
             registration_to_working,
         })
     }
-}
 
-impl Target {
     /// The same target with `dense` at `oversampling` points per point of `points` (the
     /// objective's comparison density, `ObjectiveOptions::oversampling`), resampled from the
     /// given points as [`Target::new`] does; `OD_OVERSAMPLING` gives `dense` unchanged.
@@ -118,16 +110,19 @@ impl Target {
             dense_points(oversampling, self.closed),
             self.closed,
         );
-        let [cx, cy] = self.to_user.translation;
-        let dense = dense_raw
-            .iter()
-            .map(|p| [(p[0] - cx) / self.scale, (p[1] - cy) / self.scale])
-            .collect();
         Target {
-            dense,
+            dense: to_working(&dense_raw, self.to_user.translation, self.scale),
             ..self.clone()
         }
     }
+}
+
+/// `points` in the working frame centred on `center` with unit length `scale`.
+fn to_working(points: &[[f64; 2]], center: [f64; 2], scale: f64) -> Vec<[f64; 2]> {
+    points
+        .iter()
+        .map(|p| [(p[0] - center[0]) / scale, (p[1] - center[1]) / scale])
+        .collect()
 }
 
 /// Points of a dense target at `oversampling` points per target point (an open stroke
