@@ -1,6 +1,8 @@
 //! `linksmith bench metrics`: ordered distance over all cyclic shifts (FFT vs brute force)
 //! and Chamfer distance (uniform grid vs brute force) on two 2000-point closed curves,
-//! in evaluations per second.
+//! and the refinement objective's point-to-polyline Chamfer term with its gradient (the
+//! nearest-segment search through segment boxes) on those curves and on a near pair, in
+//! evaluations per second.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -9,11 +11,14 @@ use linksmith_curve::{
     ChamferWorkspace, OrderedDistancePlan, chamfer_distance_brute_force,
     ordered_distance_brute_force, resample,
 };
+use linksmith_synth::objective::polyline_chamfer;
 use serde_json::{Map, Value};
 
 use crate::{Record, Reporter};
 
 const POINTS: usize = 2000;
+/// Compared points per dense point of the refinement's Chamfer term.
+const STRIDE: usize = 5;
 
 /// Two different smooth closed curves (an epicycloid-like target and a perturbed ellipse).
 fn curves() -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
@@ -115,5 +120,36 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
         "brute_force",
         slow_reps,
     )?;
+
+    // The refinement's Chamfer term compares every fifth point (the default's dense
+    // oversampling) with the other curve's polyline; late in a refinement the two nearly
+    // coincide, which is where most evaluations are spent.
+    let near: Vec<[f64; 2]> = a
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let t = std::f64::consts::TAU * i as f64 / POINTS as f64;
+            [p[0] + 0.01 * (7.0 * t).sin(), p[1] + 0.01 * (5.0 * t).cos()]
+        })
+        .collect();
+    let mut gradient = vec![[0.0; 2]; POINTS];
+    for (pair, other) in [("far", &b), ("near", &near)] {
+        let per_s = rate(fast_reps, || {
+            polyline_chamfer(&a, other, STRIDE, true, 0.003, Some(&mut gradient))
+        });
+        let mut parameters = Map::new();
+        parameters.insert("method".into(), Value::from("segment_boxes"));
+        parameters.insert("pair".into(), Value::from(pair));
+        parameters.insert("points".into(), Value::from(POINTS));
+        parameters.insert("stride".into(), Value::from(STRIDE));
+        parameters.insert("repetitions".into(), Value::from(fast_reps));
+        reporter.emit(Record {
+            bench: "metrics",
+            metric: "polyline_chamfer_with_gradient_per_s",
+            value: per_s,
+            unit: "1/s",
+            parameters,
+        })?;
+    }
     Ok(())
 }

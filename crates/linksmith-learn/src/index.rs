@@ -377,6 +377,9 @@ impl Ord for HeapEntry {
 
 const BLOCK_ROWS: usize = 4096;
 
+/// Halves decoded at a time by [`EmbeddingIndex::block`].
+const DECODE_CHUNK: usize = 1024;
+
 impl EmbeddingIndex {
     /// Opens (memory-maps) the index in `dir`.
     pub fn open(dir: &Path) -> Result<EmbeddingIndex> {
@@ -463,11 +466,19 @@ impl EmbeddingIndex {
         out.resize(range.len() * dim, 0.0);
         match self.header.dtype {
             IndexDtype::F16 => {
-                let halves: Vec<f16> = raw
-                    .chunks_exact(2)
-                    .map(|b| f16::from_le_bytes([b[0], b[1]]))
-                    .collect();
-                halves.convert_to_f32_slice(out);
+                // Through a small stack buffer: a fresh heap buffer per block (1 MB at 4096
+                // rows) was zeroed by the kernel on every scan, about 0.03 s of a `fast` run.
+                let mut halves = [f16::ZERO; DECODE_CHUNK];
+                for (out, raw) in out
+                    .chunks_mut(DECODE_CHUNK)
+                    .zip(raw.chunks(2 * DECODE_CHUNK))
+                {
+                    let halves = &mut halves[..out.len()];
+                    for (h, b) in halves.iter_mut().zip(raw.chunks_exact(2)) {
+                        *h = f16::from_le_bytes([b[0], b[1]]);
+                    }
+                    halves.convert_to_f32_slice(out);
+                }
             }
             IndexDtype::F32 => {
                 for (o, b) in out.iter_mut().zip(raw.chunks_exact(4)) {
@@ -809,5 +820,34 @@ mod tests {
         std::fs::write(&matrix, &bytes[..bytes.len() - 4]).unwrap();
         let error = EmbeddingIndex::open(dir.path()).unwrap_err().to_string();
         assert!(error.contains("truncated"), "{error}");
+    }
+
+    #[test]
+    fn f16_blocks_decode_across_chunk_boundaries() {
+        let dir = tempfile::tempdir().unwrap();
+        // 7 values a row: blocks of 2100 values end mid-row inside the third decode chunk.
+        let (count, dim) = (300, 7);
+        let rows = random_rows(count, dim, 5);
+        let header = IndexHeader {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            count,
+            dim,
+            dtype: IndexDtype::F16,
+            model_fingerprint: "x".into(),
+            atlas_count: count,
+            source: IndexSource::Curve,
+            first_row: 0,
+        };
+        let mut w = IndexWriter::create(dir.path(), header).unwrap();
+        w.push(&rows).unwrap();
+        w.finish().unwrap();
+        let index = EmbeddingIndex::open(dir.path()).unwrap();
+        let rounded: Vec<f32> = rows.iter().map(|&v| f16::from_f32(v).to_f32()).collect();
+        let mut block = vec![f32::NAN; 5];
+        index.block(0..count, &mut block);
+        assert_eq!(block, rounded);
+        index.block(150..297, &mut block);
+        assert_eq!(block, rounded[150 * dim..297 * dim]);
     }
 }

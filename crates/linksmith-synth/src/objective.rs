@@ -500,21 +500,6 @@ fn next_index(k: usize, n: usize) -> usize {
     if k + 1 >= n { 0 } else { k + 1 }
 }
 
-/// Nearest point of segment `a -> b` to `p`: the fraction along it and the squared distance.
-#[inline(always)]
-fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
-    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-    let (fx, fy) = (p[0] - a[0], p[1] - a[1]);
-    let e2 = ex * ex + ey * ey;
-    let tau = if e2 > 0.0 {
-        ((fx * ex + fy * ey) / e2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let (dx, dy) = (fx - tau * ex, fy - tau * ey);
-    (tau, dx * dx + dy * dy)
-}
-
 /// Segments per run of the nearest-segment search's boxes (and runs per group).
 const BOX_RUN: usize = 8;
 
@@ -524,17 +509,68 @@ const BOX_RUN: usize = 8;
 /// few boxes and their segments instead of every segment, and still finds the nearest one.
 #[derive(Debug, Default, Clone)]
 struct SegmentBoxes {
+    /// The segments of each run, laid out lane by lane so that a run's eight distances are
+    /// computed side by side (vectorised) rather than one segment at a time.
+    lanes: Vec<RunLanes>,
+    /// Each group's run boxes, lane by lane.
+    run_boxes: Vec<BoxLanes>,
+    /// The group boxes, [`BOX_RUN`] groups to a lane set.
+    group_boxes: Vec<BoxLanes>,
     runs: Vec<[f64; 4]>,
     groups: Vec<[f64; 4]>,
     segments: usize,
 }
 
-/// Squared distance from `p` to the box `[x0, y0, x1, y1]` (0 inside).
+/// The larger of two numbers that are not NaN, as one comparison: `f64::max`'s NaN handling
+/// keeps the lane loops below from vectorising.
 #[inline(always)]
-fn box_distance2(p: [f64; 2], b: &[f64; 4]) -> f64 {
-    let dx = (b[0] - p[0]).max(p[0] - b[2]).max(0.0);
-    let dy = (b[1] - p[1]).max(p[1] - b[3]).max(0.0);
-    dx * dx + dy * dy
+fn larger(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// The smaller of two numbers that are not NaN (see [`larger`]).
+#[inline(always)]
+fn smaller(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// Up to [`BOX_RUN`] boxes as struct-of-arrays, padded with empty boxes (infinitely far).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BoxLanes {
+    x0: [f64; BOX_RUN],
+    y0: [f64; BOX_RUN],
+    x1: [f64; BOX_RUN],
+    y1: [f64; BOX_RUN],
+}
+
+impl BoxLanes {
+    fn pack(boxes: &[[f64; 4]]) -> Self {
+        let mut lanes = Self {
+            x0: [f64::INFINITY; BOX_RUN],
+            y0: [f64::INFINITY; BOX_RUN],
+            x1: [f64::NEG_INFINITY; BOX_RUN],
+            y1: [f64::NEG_INFINITY; BOX_RUN],
+        };
+        for (lane, b) in boxes.iter().enumerate() {
+            [
+                lanes.x0[lane],
+                lanes.y0[lane],
+                lanes.x1[lane],
+                lanes.y1[lane],
+            ] = *b;
+        }
+        lanes
+    }
+
+    /// Squared distance from `p` to every lane's box (0 inside).
+    #[inline(always)]
+    fn distances2(&self, p: [f64; 2]) -> [f64; BOX_RUN] {
+        std::array::from_fn(|lane| {
+            let dx = larger(larger(self.x0[lane] - p[0], p[0] - self.x1[lane]), 0.0);
+            let dy = larger(larger(self.y0[lane] - p[1], p[1] - self.y1[lane]), 0.0);
+            dx * dx + dy * dy
+        })
+    }
 }
 
 fn grow(b: &mut [f64; 4], p: [f64; 2]) {
@@ -542,6 +578,75 @@ fn grow(b: &mut [f64; 4], p: [f64; 2]) {
     b[1] = b[1].min(p[1]);
     b[2] = b[2].max(p[0]);
     b[3] = b[3].max(p[1]);
+}
+
+/// One run's segments as struct-of-arrays: start point, vector and squared length. A short
+/// last run is padded with zero-length segments infinitely far away.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RunLanes {
+    ax: [f64; BOX_RUN],
+    ay: [f64; BOX_RUN],
+    ex: [f64; BOX_RUN],
+    ey: [f64; BOX_RUN],
+    length2: [f64; BOX_RUN],
+}
+
+/// Where padding lanes start: far enough that their squared distance overflows to infinity
+/// and never wins, finite so that no NaN arises.
+const FAR: f64 = 1e300;
+
+impl RunLanes {
+    const PADDING: Self = Self {
+        ax: [FAR; BOX_RUN],
+        ay: [FAR; BOX_RUN],
+        ex: [0.0; BOX_RUN],
+        ey: [0.0; BOX_RUN],
+        length2: [0.0; BOX_RUN],
+    };
+
+    fn set(&mut self, lane: usize, a: [f64; 2], b: [f64; 2]) {
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        self.ax[lane] = a[0];
+        self.ay[lane] = a[1];
+        self.ex[lane] = ex;
+        self.ey[lane] = ey;
+        self.length2[lane] = ex * ex + ey * ey;
+    }
+
+    /// The nearest point of lane `lane`'s segment to `p`: fraction along it, squared distance.
+    #[inline(always)]
+    fn nearest(&self, lane: usize, p: [f64; 2]) -> (f64, f64) {
+        let (fx, fy) = (p[0] - self.ax[lane], p[1] - self.ay[lane]);
+        let (ex, ey) = (self.ex[lane], self.ey[lane]);
+        let e2 = self.length2[lane];
+        let tau = if e2 > 0.0 {
+            ((fx * ex + fy * ey) / e2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (dx, dy) = (fx - tau * ex, fy - tau * ey);
+        (tau, dx * dx + dy * dy)
+    }
+
+    /// [`Self::nearest`] of every lane at once.
+    #[inline(always)]
+    fn all_nearest(&self, p: [f64; 2]) -> ([f64; BOX_RUN], [f64; BOX_RUN]) {
+        let mut taus = [0.0; BOX_RUN];
+        let mut d2s = [0.0; BOX_RUN];
+        for lane in 0..BOX_RUN {
+            let (fx, fy) = (p[0] - self.ax[lane], p[1] - self.ay[lane]);
+            let (ex, ey) = (self.ex[lane], self.ey[lane]);
+            let e2 = self.length2[lane];
+            // Selects rather than a branch and clamp: the same value as `nearest` (no NaN
+            // gets through), and it vectorises.
+            let raw = (fx * ex + fy * ey) / e2;
+            let tau = smaller(larger(if e2 > 0.0 { raw } else { 0.0 }, 0.0), 1.0);
+            let (dx, dy) = (fx - tau * ex, fy - tau * ey);
+            taus[lane] = tau;
+            d2s[lane] = dx * dx + dy * dy;
+        }
+        (taus, d2s)
+    }
 }
 
 impl SegmentBoxes {
@@ -563,6 +668,9 @@ impl SegmentBoxes {
             f64::NEG_INFINITY,
             f64::NEG_INFINITY,
         ];
+        self.lanes.clear();
+        self.run_boxes.clear();
+        self.group_boxes.clear();
         self.runs.clear();
         self.groups.clear();
         self.segments = segments;
@@ -570,6 +678,13 @@ impl SegmentBoxes {
         if n == 0 {
             return;
         }
+        self.lanes.extend((0..segments.div_ceil(BOX_RUN)).map(|r| {
+            let mut lanes = RunLanes::PADDING;
+            for k in r * BOX_RUN..((r + 1) * BOX_RUN).min(segments) {
+                lanes.set(k % BOX_RUN, curve[k], curve[next_index(k, n)]);
+            }
+            lanes
+        }));
         self.runs.extend((0..segments.div_ceil(BOX_RUN)).map(|r| {
             let mut b = empty;
             for k in r * BOX_RUN..((r + 1) * BOX_RUN).min(segments) {
@@ -585,35 +700,38 @@ impl SegmentBoxes {
                 b
             })
         }));
+        self.run_boxes
+            .extend(self.runs.chunks(BOX_RUN).map(BoxLanes::pack));
+        self.group_boxes
+            .extend(self.groups.chunks(BOX_RUN).map(BoxLanes::pack));
     }
 
     /// The nearest point of `curve`'s polyline to `p`: (segment start index, fraction along
     /// it, squared distance). `hint` (a segment likely to be near, such as the previous
     /// query's) is tested first to tighten the bound; ties keep the earlier find.
-    #[inline]
-    fn nearest(&self, p: [f64; 2], curve: &[[f64; 2]], hint: usize) -> (usize, f64, f64) {
-        let n = curve.len();
-        let segment = |k: usize| nearest_on_segment(p, curve[k], curve[next_index(k, n)]);
+    #[inline(always)]
+    fn nearest(&self, p: [f64; 2], hint: usize) -> (usize, f64, f64) {
         let hint = hint.min(self.segments - 1);
-        let (tau, d2) = segment(hint);
+        let (tau, d2) = self.lanes[hint / BOX_RUN].nearest(hint % BOX_RUN, p);
         let mut best = (hint, tau, d2);
-        for (g, group) in self.groups.iter().enumerate() {
-            if box_distance2(p, group) >= best.2 {
-                continue;
-            }
-            let first_run = g * BOX_RUN;
-            for (r, run) in self.runs[first_run..(first_run + BOX_RUN).min(self.runs.len())]
-                .iter()
-                .enumerate()
-            {
-                if box_distance2(p, run) >= best.2 {
+        for (c, chunk) in self.group_boxes.iter().enumerate() {
+            let group_d2s = chunk.distances2(p);
+            for (g, &group_d2) in group_d2s.iter().enumerate() {
+                if group_d2 >= best.2 {
                     continue;
                 }
-                let first = (first_run + r) * BOX_RUN;
-                for k in first..(first + BOX_RUN).min(self.segments) {
-                    let (tau, d2) = segment(k);
-                    if d2 < best.2 {
-                        best = (k, tau, d2);
+                let group = c * BOX_RUN + g;
+                let run_d2s = self.run_boxes[group].distances2(p);
+                for (r, &run_d2) in run_d2s.iter().enumerate() {
+                    if run_d2 >= best.2 {
+                        continue;
+                    }
+                    let run = group * BOX_RUN + r;
+                    let (taus, d2s) = self.lanes[run].all_nearest(p);
+                    for lane in 0..BOX_RUN {
+                        if d2s[lane] < best.2 {
+                            best = (run * BOX_RUN + lane, taus[lane], d2s[lane]);
+                        }
                     }
                 }
             }
@@ -646,7 +764,38 @@ pub fn polyline_chamfer(
 
 /// [`polyline_chamfer`] over curves whose [`SegmentBoxes`] are built (for the same
 /// closedness), so that a refinement builds its fixed target's once.
+///
+/// Dispatches to the widest vector unit the CPU has. Only plain IEEE operations are used
+/// (no fused multiply-add), so every path gives bit-identical results.
 fn chamfer_with_boxes(
+    a: (&[[f64; 2]], &SegmentBoxes),
+    b: (&[[f64; 2]], &SegmentBoxes),
+    stride: usize,
+    smoothing: f64,
+    gradient_b: Option<&mut [[f64; 2]]>,
+) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return unsafe { chamfer_avx2(a, b, stride, smoothing, gradient_b) };
+    }
+    chamfer_kernel(a, b, stride, smoothing, gradient_b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn chamfer_avx2(
+    a: (&[[f64; 2]], &SegmentBoxes),
+    b: (&[[f64; 2]], &SegmentBoxes),
+    stride: usize,
+    smoothing: f64,
+    gradient_b: Option<&mut [[f64; 2]]>,
+) -> f64 {
+    chamfer_kernel(a, b, stride, smoothing, gradient_b)
+}
+
+#[inline(always)]
+fn chamfer_kernel(
     (a, boxes_a): (&[[f64; 2]], &SegmentBoxes),
     (b, boxes_b): (&[[f64; 2]], &SegmentBoxes),
     stride: usize,
@@ -675,7 +824,7 @@ fn chamfer_with_boxes(
     // the previous one's.
     let mut hint = 0;
     for &p in a.iter().step_by(stride) {
-        let (k, tau, d2) = boxes_b.nearest(p, b, hint);
+        let (k, tau, d2) = boxes_b.nearest(p, hint);
         hint = k;
         let (value, slope) = term(d2);
         sum_a += value;
@@ -698,7 +847,7 @@ fn chamfer_with_boxes(
     let mut hint = 0;
     for index in (0..b.len()).step_by(stride) {
         let p = b[index];
-        let (k, tau, d2) = boxes_a.nearest(p, a, hint);
+        let (k, tau, d2) = boxes_a.nearest(p, hint);
         hint = k;
         let (value, slope) = term(d2);
         sum_b += value;
@@ -950,6 +1099,21 @@ mod tests {
         }
     }
 
+    /// Nearest point of segment `a -> b` to `p`: the fraction along it and the squared
+    /// distance (computed directly, as the boxes' lanes are checked against).
+    fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let (fx, fy) = (p[0] - a[0], p[1] - a[1]);
+        let e2 = ex * ex + ey * ey;
+        let tau = if e2 > 0.0 {
+            ((fx * ex + fy * ey) / e2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (dx, dy) = (fx - tau * ex, fy - tau * ey);
+        (tau, dx * dx + dy * dy)
+    }
+
     /// The Chamfer distance with every query tested against every segment.
     fn brute_force_chamfer(a: &[[f64; 2]], b: &[[f64; 2]], stride: usize, closed: bool) -> f64 {
         let to_polyline = |p: [f64; 2], c: &[[f64; 2]]| -> f64 {
@@ -968,6 +1132,43 @@ mod tests {
             picked.iter().sum::<f64>() / picked.len() as f64
         };
         mean(a, b) + mean(b, a)
+    }
+
+    #[test]
+    fn nearest_matches_every_segment_tried_in_turn_to_the_last_bit() {
+        use rand::Rng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        // Sizes across one and several group lane sets (512 segments each), partial runs,
+        // and repeated points (zero-length segments).
+        for (case, n) in [1, 2, 7, 8, 9, 63, 65, 511, 513, 600, 1031, 1500]
+            .into_iter()
+            .enumerate()
+        {
+            let mut curve: Vec<[f64; 2]> = (0..n)
+                .map(|i| {
+                    let t = TAU * i as f64 / n as f64;
+                    [t.cos() * (1.0 + 0.3 * (7.0 * t).sin()), 0.7 * t.sin()]
+                })
+                .collect();
+            for i in (3..n).step_by(11) {
+                curve[i] = curve[i - 1];
+            }
+            for closed in [true, false] {
+                let boxes = SegmentBoxes::new(&curve, closed);
+                let segments = if closed { n } else { n - 1 }.max(1);
+                for query in 0..50 {
+                    let p = [rng.random_range(-2.0..2.0), rng.random_range(-1.5..1.5)];
+                    let hint = rng.random_range(0..segments + 3);
+                    let (k, tau, d2) = boxes.nearest(p, hint);
+                    let each = |k: usize| nearest_on_segment(p, curve[k], curve[(k + 1) % n]);
+                    let least = (0..segments)
+                        .map(|k| each(k).1)
+                        .fold(f64::INFINITY, f64::min);
+                    assert_eq!(d2, least, "case {case} ({n} points) query {query}");
+                    assert_eq!((tau, d2), each(k), "case {case} segment {k}");
+                }
+            }
+        }
     }
 
     #[test]
@@ -1041,8 +1242,14 @@ mod tests {
             reused.rebuild(&points, closed);
             let fresh = SegmentBoxes::new(&points, closed);
             assert_eq!(
-                (&reused.runs, &reused.groups, reused.segments),
-                (&fresh.runs, &fresh.groups, fresh.segments),
+                (
+                    (&reused.lanes, &reused.run_boxes, &reused.group_boxes),
+                    (&reused.runs, &reused.groups, reused.segments)
+                ),
+                (
+                    (&fresh.lanes, &fresh.run_boxes, &fresh.group_boxes),
+                    (&fresh.runs, &fresh.groups, fresh.segments)
+                ),
                 "{n} points, closed {closed}"
             );
         }
