@@ -123,6 +123,11 @@ const FRONT_RETRIEVE: usize = 100;
 /// A best verified fit worse than this (CD over the target's RMS radius: a tenth of its
 /// size, plainly visible) also sends the reserve through refinement.
 const POOR_FIT_CD: f64 = 0.1;
+/// How many of the closest candidates a fit still poor after the wider look refines again
+/// from moved starts ...
+const RESTART_CANDIDATES: usize = 3;
+/// ... and from at most how many starts each (fewer once the fit is no longer poor).
+const RESTARTS: u64 = 6;
 /// How many times `retrieve` a poor fit's wider look asks the retriever for.
 const WIDEN_FACTOR: usize = 3;
 
@@ -524,6 +529,10 @@ pub struct StageCounts {
     /// before) refined because the best fit was still poor after the retry (0: not needed);
     /// included in `stage1`.
     pub widened: usize,
+    /// Refinements of the closest candidates from further moved starts (up to
+    /// `RESTART_CANDIDATES` candidates, `RESTARTS` starts each), because the best fit was
+    /// still poor after the wider look (0: not needed); included in `stage1`.
+    pub restarted: usize,
 }
 
 /// Why refined candidates were refused by the final check.
@@ -875,6 +884,8 @@ pub fn synthesize(
     let mut rescued = 0;
     // Every atlas mechanism refined so far (the front's too), which a wider look skips.
     let mut refined: std::collections::HashSet<usize> = ranked.iter().map(|r| r.1).collect();
+    // Every list entry refined so far, for the restarts below.
+    let mut looked_at: Vec<Ranked> = ranked.clone();
     if let Some(reserve) = reserve
         && still_poor(&pass)
     {
@@ -888,6 +899,7 @@ pub fn synthesize(
         );
         check_cancel()?;
         refined.extend(reserve.iter().map(|r| r.1));
+        looked_at.extend(reserve.iter().cloned());
         if !reserve.is_empty() {
             let second = run.refine_and_check(atlas, &reserve)?;
             rescued = second.stage1;
@@ -943,7 +955,50 @@ pub fn synthesize(
             widened = deeper.stage1;
             pass.add(deeper);
         }
+        looked_at.extend(list);
     }
+    // Still only poor fits: the candidates that came closest are refined again from several
+    // moved starts each. The same candidate can end far off from one start and close from
+    // another (`default` on K: atlas mechanism 980705 ends at CD 0.17 with seed 0 and 0.020
+    // with seed 6).
+    let mut restarted = 0;
+    if first_stage1 > 0 && still_poor(&pass) {
+        let mut closest: Vec<(f64, usize)> = pass
+            .solutions
+            .iter()
+            .map(|(_, solution)| (solution.cd_normalized, solution.atlas_index))
+            .collect();
+        closest.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut chosen: Vec<Ranked> = Vec::new();
+        for (_, index) in closest {
+            if chosen.len() >= RESTART_CANDIDATES {
+                break;
+            }
+            if chosen.iter().any(|entry| entry.1 == index) {
+                continue;
+            }
+            if let Some(entry) = looked_at.iter().find(|entry| entry.1 == index) {
+                chosen.push(entry.clone());
+            }
+        }
+        for offset in 0..RESTARTS {
+            if chosen.is_empty() || !still_poor(&pass) {
+                break;
+            }
+            let restart_options = SynthesisOptions {
+                seed: options.seed.wrapping_add(2 + offset).max(1),
+                ..options.clone()
+            };
+            let restart = Run {
+                options: &restart_options,
+                ..run
+            };
+            let again = restart.refine_and_check(atlas, &chosen)?;
+            restarted += again.stage1;
+            pass.add(again);
+        }
+    }
+
     let mut solutions = std::mem::take(&mut pass.solutions);
     solutions.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
@@ -999,6 +1054,7 @@ pub fn synthesize(
             rescued,
             retried,
             widened,
+            restarted,
         },
         front,
     })

@@ -160,6 +160,7 @@ fn a_known_atlas_path_is_recovered() {
     // A good fit is not refined again, nor looked for deeper.
     assert_eq!(result.counts.retried, 0, "{:?}", result.counts);
     assert_eq!(result.counts.widened, 0, "{:?}", result.counts);
+    assert_eq!(result.counts.restarted, 0, "{:?}", result.counts);
     let m = &best.mechanism;
     let mut paths = Trajectories::default();
     simulate(
@@ -289,8 +290,8 @@ fn a_poor_fit_from_the_first_list_is_improved_from_the_reserve() {
 
 /// A target that nothing in the small atlas fits (a five-pointed star traced as one
 /// loop) leaves a poor best fit after the first list: the same list is refined once more
-/// from moved starts, then a wider retrieval's candidates not refined yet, and every
-/// solution returned still turns.
+/// from moved starts, then a wider retrieval's candidates not refined yet, then the closest
+/// candidates from further moved starts, and every solution returned still turns.
 #[test]
 fn a_poor_best_fit_is_retried_then_looked_for_deeper() {
     let star: Vec<[f64; 2]> = (0..400)
@@ -315,10 +316,16 @@ fn a_poor_best_fit_is_retried_then_looked_for_deeper() {
     // The wider look asks for three times `retrieve` (60) and skips the 20 refined, so
     // it re-ranks fresh candidates into a list as long as the first.
     assert_eq!(counts.widened, small_options().rerank, "{counts:?}");
+    // Still poor after the wider look: the closest candidates (at most 3) are refined
+    // from further moved starts, 6 each while the fit stays poor.
+    assert!(
+        counts.restarted > 0 && counts.restarted <= 3 * 6,
+        "{counts:?}"
+    );
     assert_eq!(
         counts.stage1,
-        2 * counts.retried + counts.rescued + counts.widened,
-        "the first list, its retry, the rescue and the wider list: {counts:?}"
+        2 * counts.retried + counts.rescued + counts.widened + counts.restarted,
+        "the first list, its retry, the rescue, the wider list and the restarts: {counts:?}"
     );
     assert_no_locking(&result);
 }
