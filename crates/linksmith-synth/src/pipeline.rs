@@ -899,7 +899,7 @@ pub fn synthesize(
         );
         check_cancel()?;
         refined.extend(reserve.iter().map(|r| r.1));
-        looked_at.extend(reserve.iter().cloned());
+        looked_at.extend(reserve.iter().copied());
         if !reserve.is_empty() {
             let second = run.refine_and_check(atlas, &reserve)?;
             rescued = second.stage1;
@@ -978,7 +978,7 @@ pub fn synthesize(
                 continue;
             }
             if let Some(entry) = looked_at.iter().find(|entry| entry.1 == index) {
-                chosen.push(entry.clone());
+                chosen.push(*entry);
             }
         }
         for offset in 0..RESTARTS {
