@@ -216,7 +216,7 @@ fn bench_metrics_quick_prints_records() {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(records.len(), 4, "{text}");
+    assert_eq!(records.len(), 6, "{text}");
     for r in &records {
         assert_eq!(r["bench"], "metrics");
         assert_eq!(r["unit"], "1/s");
@@ -228,6 +228,16 @@ fn bench_metrics_quick_prints_records() {
             .iter()
             .any(|r| r["metric"] == "ordered_distance_per_s" && r["method"] == "fft")
     );
+    for pair in ["far", "near"] {
+        assert!(
+            records
+                .iter()
+                .any(|r| r["metric"] == "polyline_chamfer_with_gradient_per_s"
+                    && r["pair"] == pair
+                    && r["stride"] == 5),
+            "{text}"
+        );
+    }
 }
 
 /// An SVG drawing sized in mm: the element picked by id, its group transform applied,
