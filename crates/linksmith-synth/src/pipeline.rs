@@ -123,10 +123,15 @@ const FRONT_RETRIEVE: usize = 100;
 /// A best verified fit worse than this (CD over the target's RMS radius: a tenth of its
 /// size, plainly visible) also sends the reserve through refinement.
 const POOR_FIT_CD: f64 = 0.1;
-/// How many of the closest candidates a fit still poor after the wider look refines again
-/// from moved starts ...
+/// A best verified fit worse than this after the passes above (a twentieth of the target's
+/// RMS radius, still visible) restarts the closest candidates: a restart refines only a
+/// few, so it is spent on more than the plainly poor fits (K at `default`: CD 0.060 and
+/// 0.069 with seeds 2 and 1, 0.043 with the others).
+const RESTART_CD: f64 = 0.05;
+/// How many of the closest candidates a fit above `RESTART_CD` refines again from moved
+/// starts ...
 const RESTART_CANDIDATES: usize = 3;
-/// ... and from at most how many starts each (fewer once the fit is no longer poor).
+/// ... and from at most how many starts each (fewer once the fit is below it).
 const RESTARTS: u64 = 6;
 /// How many times `retrieve` a poor fit's wider look asks the retriever for.
 const WIDEN_FACTOR: usize = 3;
@@ -531,7 +536,8 @@ pub struct StageCounts {
     pub widened: usize,
     /// Refinements of the closest candidates from further moved starts (up to
     /// `RESTART_CANDIDATES` candidates, `RESTARTS` starts each), because the best fit was
-    /// still poor after the wider look (0: not needed); included in `stage1`.
+    /// still above CD 0.05 (`RESTART_CD`) after the passes before (0: not needed); included
+    /// in `stage1`.
     pub restarted: usize,
 }
 
@@ -874,9 +880,10 @@ pub fn synthesize(
     let first_stage1 = pass.stage1;
     // What sends a run on to each next pass below: only poor fits so far (or none), and time
     // left under the limit.
-    let still_poor = |pass: &Pass| {
-        best_fit(&pass.solutions) > POOR_FIT_CD && deadline.is_none_or(|d| Instant::now() < d)
+    let worse_than = |pass: &Pass, cd: f64| {
+        best_fit(&pass.solutions) > cd && deadline.is_none_or(|d| Instant::now() < d)
     };
+    let still_poor = |pass: &Pass| worse_than(pass, POOR_FIT_CD);
     // Nothing passed, or only poor fits: the reserve's compact candidates get the same
     // refinement once (a stroke whose best fits all sprawl, like a straight line fitted by a
     // flat stretch of a large loop, where the few candidates that pass were pulled in to
@@ -957,12 +964,12 @@ pub fn synthesize(
         }
         looked_at.extend(list);
     }
-    // Still only poor fits: the candidates that came closest are refined again from several
-    // moved starts each. The same candidate can end far off from one start and close from
+    // A best fit still above RESTART_CD: the candidates that came closest are refined again
+    // from several moved starts each. The same candidate can end far off from one start and close from
     // another (`default` on K: atlas mechanism 980705 ends at CD 0.17 with seed 0 and 0.020
     // with seed 6).
     let mut restarted = 0;
-    if first_stage1 > 0 && still_poor(&pass) {
+    if first_stage1 > 0 && worse_than(&pass, RESTART_CD) {
         let mut closest: Vec<(f64, usize)> = pass
             .solutions
             .iter()
@@ -982,7 +989,7 @@ pub fn synthesize(
             }
         }
         for offset in 0..RESTARTS {
-            if chosen.is_empty() || !still_poor(&pass) {
+            if chosen.is_empty() || !worse_than(&pass, RESTART_CD) {
                 break;
             }
             let restart_options = SynthesisOptions {
