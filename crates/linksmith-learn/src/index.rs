@@ -793,22 +793,27 @@ mod tests {
         assert!(message(&[a, b, other]).contains("another index"));
     }
 
+    /// The header of a whole index (not a shard) of `count` rows.
+    fn whole_index_header(count: usize, dim: usize, dtype: IndexDtype) -> IndexHeader {
+        IndexHeader {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            count,
+            dim,
+            dtype,
+            model_fingerprint: "x".into(),
+            atlas_count: count,
+            source: IndexSource::Curve,
+            first_row: 0,
+        }
+    }
+
     #[test]
     fn written_index_round_trips_and_rejects_truncation() {
         let dir = tempfile::tempdir().unwrap();
         let dim = 8;
         let rows = random_rows(100, dim, 3);
-        let header = IndexHeader {
-            format: FORMAT.into(),
-            format_version: FORMAT_VERSION,
-            count: 100,
-            dim,
-            dtype: IndexDtype::F32,
-            model_fingerprint: "x".into(),
-            atlas_count: 100,
-            source: IndexSource::Curve,
-            first_row: 0,
-        };
+        let header = whole_index_header(100, dim, IndexDtype::F32);
         let mut w = IndexWriter::create(dir.path(), header).unwrap();
         w.push(&rows[..50 * dim]).unwrap();
         w.push(&rows[50 * dim..]).unwrap();
@@ -828,17 +833,7 @@ mod tests {
         // 7 values a row: blocks of 2100 values end mid-row inside the third decode chunk.
         let (count, dim) = (300, 7);
         let rows = random_rows(count, dim, 5);
-        let header = IndexHeader {
-            format: FORMAT.into(),
-            format_version: FORMAT_VERSION,
-            count,
-            dim,
-            dtype: IndexDtype::F16,
-            model_fingerprint: "x".into(),
-            atlas_count: count,
-            source: IndexSource::Curve,
-            first_row: 0,
-        };
+        let header = whole_index_header(count, dim, IndexDtype::F16);
         let mut w = IndexWriter::create(dir.path(), header).unwrap();
         w.push(&rows).unwrap();
         w.finish().unwrap();

@@ -613,22 +613,8 @@ impl RunLanes {
         self.length2[lane] = ex * ex + ey * ey;
     }
 
-    /// The nearest point of lane `lane`'s segment to `p`: fraction along it, squared distance.
-    #[inline(always)]
-    fn nearest(&self, lane: usize, p: [f64; 2]) -> (f64, f64) {
-        let (fx, fy) = (p[0] - self.ax[lane], p[1] - self.ay[lane]);
-        let (ex, ey) = (self.ex[lane], self.ey[lane]);
-        let e2 = self.length2[lane];
-        let tau = if e2 > 0.0 {
-            ((fx * ex + fy * ey) / e2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let (dx, dy) = (fx - tau * ex, fy - tau * ey);
-        (tau, dx * dx + dy * dy)
-    }
-
-    /// [`Self::nearest`] of every lane at once.
+    /// The nearest point of every lane's segment to `p`: fractions along them and squared
+    /// distances.
     #[inline(always)]
     fn all_nearest(&self, p: [f64; 2]) -> ([f64; BOX_RUN], [f64; BOX_RUN]) {
         let mut taus = [0.0; BOX_RUN];
@@ -637,8 +623,7 @@ impl RunLanes {
             let (fx, fy) = (p[0] - self.ax[lane], p[1] - self.ay[lane]);
             let (ex, ey) = (self.ex[lane], self.ey[lane]);
             let e2 = self.length2[lane];
-            // Selects rather than a branch and clamp: the same value as `nearest` (no NaN
-            // gets through), and it vectorises.
+            // Selects rather than a branch and clamp (no NaN gets through): it vectorises.
             let raw = (fx * ex + fy * ey) / e2;
             let tau = smaller(larger(if e2 > 0.0 { raw } else { 0.0 }, 0.0), 1.0);
             let (dx, dy) = (fx - tau * ex, fy - tau * ey);
@@ -712,8 +697,8 @@ impl SegmentBoxes {
     #[inline(always)]
     fn nearest(&self, p: [f64; 2], hint: usize) -> (usize, f64, f64) {
         let hint = hint.min(self.segments - 1);
-        let (tau, d2) = self.lanes[hint / BOX_RUN].nearest(hint % BOX_RUN, p);
-        let mut best = (hint, tau, d2);
+        let (taus, d2s) = self.lanes[hint / BOX_RUN].all_nearest(p);
+        let mut best = (hint, taus[hint % BOX_RUN], d2s[hint % BOX_RUN]);
         for (c, chunk) in self.group_boxes.iter().enumerate() {
             let group_d2s = chunk.distances2(p);
             for (g, &group_d2) in group_d2s.iter().enumerate() {
