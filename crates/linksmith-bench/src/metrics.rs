@@ -52,17 +52,22 @@ fn rate(reps: usize, mut f: impl FnMut() -> f64) -> f64 {
     reps as f64 / elapsed.as_secs_f64()
 }
 
+/// Emits one rate with its method, point count, repetitions and `extra` parameters.
 fn record(
     reporter: &Reporter,
     metric: &'static str,
     value: f64,
     method: &str,
     reps: usize,
+    extra: &[(&str, Value)],
 ) -> anyhow::Result<()> {
     let mut parameters = Map::new();
     parameters.insert("method".into(), Value::from(method));
     parameters.insert("points".into(), Value::from(POINTS));
     parameters.insert("repetitions".into(), Value::from(reps));
+    for (key, value) in extra {
+        parameters.insert((*key).into(), value.clone());
+    }
     reporter.emit(Record {
         bench: "metrics",
         metric,
@@ -93,7 +98,14 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
     let od_fft = rate(fast_reps, || {
         plan.ordered_distance(&a, &b).map_or(f64::NAN, |o| o.raw)
     });
-    record(reporter, "ordered_distance_per_s", od_fft, "fft", fast_reps)?;
+    record(
+        reporter,
+        "ordered_distance_per_s",
+        od_fft,
+        "fft",
+        fast_reps,
+        &[],
+    )?;
     let od_brute = rate(slow_reps, || {
         ordered_distance_brute_force(&a, &b).map_or(f64::NAN, |o| o.raw)
     });
@@ -103,6 +115,7 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
         od_brute,
         "brute_force",
         slow_reps,
+        &[],
     )?;
     let cd_grid = rate(fast_reps, || workspace.chamfer_distance(&a, &b));
     record(
@@ -111,6 +124,7 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
         cd_grid,
         "grid",
         fast_reps,
+        &[],
     )?;
     let cd_brute = rate(slow_reps, || chamfer_distance_brute_force(&a, &b));
     record(
@@ -119,6 +133,7 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
         cd_brute,
         "brute_force",
         slow_reps,
+        &[],
     )?;
 
     // The refinement's Chamfer term compares every fifth point (the default's dense
@@ -137,19 +152,14 @@ pub(crate) fn run(reporter: &Reporter, quick: bool) -> anyhow::Result<()> {
         let per_s = rate(fast_reps, || {
             polyline_chamfer(&a, other, STRIDE, true, 0.003, Some(&mut gradient))
         });
-        let mut parameters = Map::new();
-        parameters.insert("method".into(), Value::from("segment_boxes"));
-        parameters.insert("pair".into(), Value::from(pair));
-        parameters.insert("points".into(), Value::from(POINTS));
-        parameters.insert("stride".into(), Value::from(STRIDE));
-        parameters.insert("repetitions".into(), Value::from(fast_reps));
-        reporter.emit(Record {
-            bench: "metrics",
-            metric: "polyline_chamfer_with_gradient_per_s",
-            value: per_s,
-            unit: "1/s",
-            parameters,
-        })?;
+        record(
+            reporter,
+            "polyline_chamfer_with_gradient_per_s",
+            per_s,
+            "segment_boxes",
+            fast_reps,
+            &[("pair", Value::from(pair)), ("stride", Value::from(STRIDE))],
+        )?;
     }
     Ok(())
 }

@@ -377,9 +377,6 @@ impl Ord for HeapEntry {
 
 const BLOCK_ROWS: usize = 4096;
 
-/// Halves decoded at a time by [`EmbeddingIndex::block`].
-const DECODE_CHUNK: usize = 1024;
-
 impl EmbeddingIndex {
     /// Opens (memory-maps) the index in `dir`.
     pub fn open(dir: &Path) -> Result<EmbeddingIndex> {
@@ -466,19 +463,11 @@ impl EmbeddingIndex {
         out.resize(range.len() * dim, 0.0);
         match self.header.dtype {
             IndexDtype::F16 => {
-                // Through a small stack buffer: a fresh heap buffer per block (1 MB at 4096
-                // rows) was zeroed by the kernel on every scan, about 0.03 s of a `fast` run.
-                let mut halves = [f16::ZERO; DECODE_CHUNK];
-                for (out, raw) in out
-                    .chunks_mut(DECODE_CHUNK)
-                    .zip(raw.chunks(2 * DECODE_CHUNK))
-                {
-                    let halves = &mut halves[..out.len()];
-                    for (h, b) in halves.iter_mut().zip(raw.chunks_exact(2)) {
-                        *h = f16::from_le_bytes([b[0], b[1]]);
-                    }
-                    halves.convert_to_f32_slice(out);
-                }
+                let halves: Vec<f16> = raw
+                    .chunks_exact(2)
+                    .map(|b| f16::from_le_bytes([b[0], b[1]]))
+                    .collect();
+                halves.convert_to_f32_slice(out);
             }
             IndexDtype::F32 => {
                 for (o, b) in out.iter_mut().zip(raw.chunks_exact(4)) {
@@ -828,9 +817,9 @@ mod tests {
     }
 
     #[test]
-    fn f16_blocks_decode_across_chunk_boundaries() {
+    fn f16_blocks_decode_to_the_rounded_rows() {
         let dir = tempfile::tempdir().unwrap();
-        // 7 values a row: blocks of 2100 values end mid-row inside the third decode chunk.
+        // 7 values a row, read whole and from the middle.
         let (count, dim) = (300, 7);
         let rows = random_rows(count, dim, 5);
         let header = whole_index_header(count, dim, IndexDtype::F16);

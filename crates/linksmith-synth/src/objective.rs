@@ -516,8 +516,6 @@ struct SegmentBoxes {
     run_boxes: Vec<BoxLanes>,
     /// The group boxes, [`BOX_RUN`] groups to a lane set.
     group_boxes: Vec<BoxLanes>,
-    runs: Vec<[f64; 4]>,
-    groups: Vec<[f64; 4]>,
     segments: usize,
 }
 
@@ -544,22 +542,19 @@ struct BoxLanes {
 }
 
 impl BoxLanes {
-    fn pack(boxes: &[[f64; 4]]) -> Self {
-        let mut lanes = Self {
-            x0: [f64::INFINITY; BOX_RUN],
-            y0: [f64::INFINITY; BOX_RUN],
-            x1: [f64::NEG_INFINITY; BOX_RUN],
-            y1: [f64::NEG_INFINITY; BOX_RUN],
-        };
-        for (lane, b) in boxes.iter().enumerate() {
-            [
-                lanes.x0[lane],
-                lanes.y0[lane],
-                lanes.x1[lane],
-                lanes.y1[lane],
-            ] = *b;
-        }
-        lanes
+    const EMPTY: Self = Self {
+        x0: [f64::INFINITY; BOX_RUN],
+        y0: [f64::INFINITY; BOX_RUN],
+        x1: [f64::NEG_INFINITY; BOX_RUN],
+        y1: [f64::NEG_INFINITY; BOX_RUN],
+    };
+
+    /// Grows lane `lane`'s box to hold the box `[x0, y0, x1, y1]`.
+    fn grow(&mut self, lane: usize, b: [f64; 4]) {
+        self.x0[lane] = self.x0[lane].min(b[0]);
+        self.y0[lane] = self.y0[lane].min(b[1]);
+        self.x1[lane] = self.x1[lane].max(b[2]);
+        self.y1[lane] = self.y1[lane].max(b[3]);
     }
 
     /// Squared distance from `p` to every lane's box (0 inside).
@@ -656,8 +651,6 @@ impl SegmentBoxes {
         self.lanes.clear();
         self.run_boxes.clear();
         self.group_boxes.clear();
-        self.runs.clear();
-        self.groups.clear();
         self.segments = segments;
         // No points, nothing to query (the Chamfer term of an empty curve is 0).
         if n == 0 {
@@ -670,25 +663,21 @@ impl SegmentBoxes {
             }
             lanes
         }));
-        self.runs.extend((0..segments.div_ceil(BOX_RUN)).map(|r| {
+        let runs = segments.div_ceil(BOX_RUN);
+        let groups = runs.div_ceil(BOX_RUN);
+        self.run_boxes.resize(groups, BoxLanes::EMPTY);
+        self.group_boxes
+            .resize(groups.div_ceil(BOX_RUN), BoxLanes::EMPTY);
+        for r in 0..runs {
             let mut b = empty;
             for k in r * BOX_RUN..((r + 1) * BOX_RUN).min(segments) {
                 grow(&mut b, curve[k]);
                 grow(&mut b, curve[next_index(k, n)]);
             }
-            b
-        }));
-        self.groups.extend(self.runs.chunks(BOX_RUN).map(|chunk| {
-            chunk.iter().fold(empty, |mut b, r| {
-                grow(&mut b, [r[0], r[1]]);
-                grow(&mut b, [r[2], r[3]]);
-                b
-            })
-        }));
-        self.run_boxes
-            .extend(self.runs.chunks(BOX_RUN).map(BoxLanes::pack));
-        self.group_boxes
-            .extend(self.groups.chunks(BOX_RUN).map(BoxLanes::pack));
+            let g = r / BOX_RUN;
+            self.run_boxes[g].grow(r % BOX_RUN, b);
+            self.group_boxes[g / BOX_RUN].grow(g % BOX_RUN, b);
+        }
     }
 
     /// The nearest point of `curve`'s polyline to `p`: (segment start index, fraction along
@@ -1228,12 +1217,16 @@ mod tests {
             let fresh = SegmentBoxes::new(&points, closed);
             assert_eq!(
                 (
-                    (&reused.lanes, &reused.run_boxes, &reused.group_boxes),
-                    (&reused.runs, &reused.groups, reused.segments)
+                    &reused.lanes,
+                    &reused.run_boxes,
+                    &reused.group_boxes,
+                    reused.segments
                 ),
                 (
-                    (&fresh.lanes, &fresh.run_boxes, &fresh.group_boxes),
-                    (&fresh.runs, &fresh.groups, fresh.segments)
+                    &fresh.lanes,
+                    &fresh.run_boxes,
+                    &fresh.group_boxes,
+                    fresh.segments
                 ),
                 "{n} points, closed {closed}"
             );

@@ -878,8 +878,8 @@ pub fn synthesize(
     };
     let mut pass = run.refine_and_check(atlas, &ranked)?;
     let first_stage1 = pass.stage1;
-    // What sends a run on to each next pass below: only poor fits so far (or none), and time
-    // left under the limit.
+    // What sends a run on to each next pass below: no fit so far within `cd` (or none), and
+    // time left under the limit.
     let worse_than = |pass: &Pass, cd: f64| {
         best_fit(&pass.solutions) > cd && deadline.is_none_or(|d| Instant::now() < d)
     };
@@ -889,10 +889,12 @@ pub fn synthesize(
     // flat stretch of a large loop, where the few candidates that pass were pulled in to
     // fit), unless the time limit is already up.
     let mut rescued = 0;
-    // Every atlas mechanism refined so far (the front's too), which a wider look skips.
-    let mut refined: std::collections::HashSet<usize> = ranked.iter().map(|r| r.1).collect();
-    // Every list entry refined so far, for the restarts below.
-    let mut looked_at: Vec<Ranked> = ranked.clone();
+    // Every list entry refined so far (the front's too), by atlas index: the wider look
+    // skips them, the restarts take theirs.
+    let mut refined: std::collections::HashMap<usize, Ranked> = Default::default();
+    for entry in &ranked {
+        refined.entry(entry.1).or_insert(*entry);
+    }
     if let Some(reserve) = reserve
         && still_poor(&pass)
     {
@@ -905,8 +907,10 @@ pub fn synthesize(
             cancel,
         );
         check_cancel()?;
-        refined.extend(reserve.iter().map(|r| r.1));
-        looked_at.extend(reserve.iter().copied());
+        for entry in &reserve {
+            // The first list's entry stays where the reserve repeats one of the front's.
+            refined.entry(entry.1).or_insert(*entry);
+        }
         if !reserve.is_empty() {
             let second = run.refine_and_check(atlas, &reserve)?;
             rescued = second.stage1;
@@ -920,15 +924,7 @@ pub fn synthesize(
     // off, and not past the time limit.
     let mut retried = 0;
     if first_stage1 > 0 && still_poor(&pass) {
-        let retry_options = SynthesisOptions {
-            seed: options.seed.wrapping_add(1).max(1),
-            ..options.clone()
-        };
-        let retry = Run {
-            options: &retry_options,
-            ..run
-        };
-        let again = retry.refine_and_check(atlas, &ranked)?;
+        let again = run.refine_and_check_moved(atlas, &ranked, 1)?;
         retried = again.stage1;
         pass.add(again);
     }
@@ -946,7 +942,7 @@ pub fn synthesize(
         check_cancel()?;
         // The retrievers return the best first, so the first retrieval's are among these.
         widened_retrieved = wide.len().saturating_sub(counts_retrieved);
-        wide.retain(|candidate| !refined.contains(&candidate.atlas_index));
+        wide.retain(|candidate| !refined.contains_key(&candidate.atlas_index));
         let (list, _) = rerank(
             target,
             atlas,
@@ -962,12 +958,12 @@ pub fn synthesize(
             widened = deeper.stage1;
             pass.add(deeper);
         }
-        looked_at.extend(list);
+        refined.extend(list.iter().map(|entry| (entry.1, *entry)));
     }
-    // A best fit still above RESTART_CD: the candidates that came closest are refined again
-    // from several moved starts each. The same candidate can end far off from one start and close from
-    // another (`default` on K: atlas mechanism 980705 ends at CD 0.17 with seed 0 and 0.020
-    // with seed 6).
+    // A best fit still above RESTART_CD: the candidates that came closest are refined
+    // again from several moved starts each. The same candidate can end far off from one
+    // start and close from another (`default` on K: atlas mechanism 980705 ends at CD 0.17
+    // with seed 0 and 0.020 with seed 6).
     let mut restarted = 0;
     if first_stage1 > 0 && worse_than(&pass, RESTART_CD) {
         let mut closest: Vec<(f64, usize)> = pass
@@ -978,13 +974,10 @@ pub fn synthesize(
         closest.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut chosen: Vec<Ranked> = Vec::new();
         for (_, index) in closest {
-            if chosen.len() >= RESTART_CANDIDATES {
-                break;
-            }
-            if chosen.iter().any(|entry| entry.1 == index) {
-                continue;
-            }
-            if let Some(entry) = looked_at.iter().find(|entry| entry.1 == index) {
+            if let Some(entry) = refined.get(&index)
+                && !chosen.iter().any(|kept| kept.1 == index)
+                && chosen.len() < RESTART_CANDIDATES
+            {
                 chosen.push(*entry);
             }
         }
@@ -992,15 +985,7 @@ pub fn synthesize(
             if chosen.is_empty() || !worse_than(&pass, RESTART_CD) {
                 break;
             }
-            let restart_options = SynthesisOptions {
-                seed: options.seed.wrapping_add(2 + offset).max(1),
-                ..options.clone()
-            };
-            let restart = Run {
-                options: &restart_options,
-                ..run
-            };
-            let again = restart.refine_and_check(atlas, &chosen)?;
+            let again = run.refine_and_check_moved(atlas, &chosen, 2 + offset)?;
             restarted += again.stage1;
             pass.add(again);
         }
@@ -1140,6 +1125,25 @@ impl Pass {
 }
 
 impl Run<'_> {
+    /// [`Self::refine_and_check`] from the starts that the options' seed advanced by
+    /// `seed_offset` gives (jittered; never the unjittered seed 0).
+    fn refine_and_check_moved(
+        &self,
+        atlas: &Atlas,
+        ranked: &[Ranked],
+        seed_offset: u64,
+    ) -> Result<Pass> {
+        let moved = SynthesisOptions {
+            seed: self.options.seed.wrapping_add(seed_offset).max(1),
+            ..self.options.clone()
+        };
+        Run {
+            options: &moved,
+            ..*self
+        }
+        .refine_and_check(atlas, ranked)
+    }
+
     /// Stage 1 on every ranked candidate, stage 2 on the best `keep` (with the front, also
     /// the best few of every joint class), then the final check.
     fn refine_and_check(&self, atlas: &Atlas, ranked: &[Ranked]) -> Result<Pass> {
