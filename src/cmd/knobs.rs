@@ -72,7 +72,7 @@ pub struct Knobs {
     pub no_mirror: bool,
     /// Retrieval: `exact` (FFT ordered distance over the whole atlas), `learned` (the
     /// contrastive model's embedding index) or `auto` (exact for closed targets, learned
-    /// for open ones).
+    /// for open ones, then exact too where the learned candidates fit poorly).
     #[arg(help_heading = "Atlas and retrieval", long, default_value = "auto")]
     pub retriever: Mode,
     /// Model directory for the learned retriever (default: the model built into linksmith).

@@ -175,7 +175,8 @@ pub struct Design {
     pub atlas: PathBuf,
     pub atlas_size: usize,
     /// Which retriever found the starting mechanisms: "exact", "learned" or "learned-ann"
-    /// (the learned one through its ANN graph).
+    /// (the learned one through its ANN graph), followed by ", then exact" where the
+    /// learned one's fits were poor and the exact search's candidates were refined too.
     pub retriever: String,
 }
 
@@ -192,6 +193,7 @@ pub fn design(
     options.validate()?;
     let run_options = options.run_options();
     let retriever = retrievers.for_target(atlas, target.closed, progress, cancel)?;
+    let second_opinion = retrievers.second_opinion(retriever);
     let on_event = |event: Event| {
         progress(match event {
             Event::Stage { name, total } => Progress::Stage {
@@ -219,7 +221,15 @@ pub fn design(
             }
         })
     };
-    let mut result = synthesize(target, atlas, retriever, &run_options, &on_event, cancel)?;
+    let mut result = synthesize(
+        target,
+        atlas,
+        retriever,
+        second_opinion,
+        &run_options,
+        &on_event,
+        cancel,
+    )?;
     let (mut layers, mut layering_checked, mut layering_seconds) = (None, None, None);
     if options.wants_layering() {
         progress(Progress::Stage {
@@ -257,6 +267,7 @@ pub fn design(
         layering_checked = Some(checked);
         layering_seconds = Some(seconds);
     }
+    let second_refined = result.counts.second_opinion;
     Ok(Design {
         target_name: target.name.clone(),
         closed: target.closed,
@@ -267,7 +278,12 @@ pub fn design(
         options: options.clone(),
         atlas: atlas.dir().to_path_buf(),
         atlas_size: atlas.len(),
-        retriever: retriever.name().to_string(),
+        retriever: match second_opinion {
+            Some(other) if second_refined > 0 => {
+                format!("{}, then {}", retriever.name(), other.name())
+            }
+            _ => retriever.name().to_string(),
+        },
     })
 }
 

@@ -176,6 +176,16 @@ impl Retrievers {
         }
     }
 
+    /// The retriever a run turns to when the first one's candidates fit only poorly: the
+    /// exact search, for an open target that `auto` gave to the learned one (its
+    /// partial-curve match misses some strokes, X among them, that the exact search of the
+    /// there-and-back loop finds). `None` where the retriever was chosen by hand, and where
+    /// the first one is the exact search already.
+    pub fn second_opinion(&self, first: &dyn Retriever) -> Option<&dyn Retriever> {
+        (self.mode == Mode::Auto && first.name() != self.exact.name())
+            .then_some(&self.exact as &dyn Retriever)
+    }
+
     fn open_learned(
         &self,
         atlas: &Atlas,
@@ -411,4 +421,47 @@ pub fn merge_index_shards(
             dir.display()
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Stands in for the learned retriever (only its name matters here).
+    struct Named(&'static str);
+
+    impl Retriever for Named {
+        fn name(&self) -> &str {
+            self.0
+        }
+
+        fn retrieve(
+            &self,
+            _: &Atlas,
+            _: &linksmith_retrieve::Query,
+            _: usize,
+        ) -> linksmith_retrieve::Result<Vec<linksmith_retrieve::Candidate>> {
+            Ok(Vec::new())
+        }
+    }
+
+    #[test]
+    fn only_auto_asks_the_exact_search_after_the_learned_one() {
+        let retrievers = |mode| Retrievers::new(mode, None, None, false);
+        let name = |r: Option<&dyn Retriever>| r.map(|r| r.name().to_string());
+        for first in ["learned", "learned-ann"] {
+            assert_eq!(
+                name(retrievers(Mode::Auto).second_opinion(&Named(first))),
+                Some("exact".into())
+            );
+            assert_eq!(
+                name(retrievers(Mode::Learned).second_opinion(&Named(first))),
+                None
+            );
+        }
+        let auto = retrievers(Mode::Auto);
+        assert_eq!(name(auto.second_opinion(&auto.exact)), None);
+        let exact = retrievers(Mode::Exact);
+        assert_eq!(name(exact.second_opinion(&exact.exact)), None);
+    }
 }

@@ -522,6 +522,10 @@ pub struct StageCounts {
     pub verified: usize,
     /// Refined candidates refused by the final check, by reason.
     pub rejected: Rejections,
+    /// Candidates of the second retriever (the exact one, for an open target retrieved by
+    /// the learned one) refined because none of the first ones passed the final check or
+    /// only poor fits did (0: not needed, or no second retriever); included in `stage1`.
+    pub second_opinion: usize,
     /// Candidates of the reserve refined because none of the first ones passed the final
     /// check or only poor fits did (CD above a tenth of the target's RMS radius; 0: the first
     /// ones sufficed, or there was no reserve); included in `stage1`.
@@ -758,6 +762,7 @@ pub fn synthesize(
     target: &Target,
     atlas: &Atlas,
     retriever: &dyn Retriever,
+    second_opinion: Option<&dyn Retriever>,
     options: &SynthesisOptions,
     progress: &(dyn Fn(Event) + Sync),
     cancel: &AtomicBool,
@@ -794,7 +799,9 @@ pub fn synthesize(
         exclude_test_split: options.exclude_test_split,
     };
     let retrieved = retriever.retrieve(atlas, &query, options.retrieve)?;
-    let counts_retrieved = retrieved.len();
+    // Every atlas index any retrieval of the run returned (the count reported).
+    let mut seen: std::collections::HashSet<usize> =
+        retrieved.iter().map(|c| c.atlas_index).collect();
     let (mut ranked, reserve) = rerank(
         target,
         atlas,
@@ -815,7 +822,6 @@ pub fn synthesize(
     } else {
         Vec::new()
     };
-    let mut front_extra = 0;
     for &class in &classes {
         let class_query = Query {
             max_joints: Some(class),
@@ -827,7 +833,7 @@ pub fn synthesize(
             Err(linksmith_retrieve::Error::NothingEligible { .. }) => continue,
             Err(error) => return Err(error.into()),
         };
-        front_extra += found.len();
+        seen.extend(found.iter().map(|c| c.atlas_index));
         let (class_ranked, _) = rerank(
             target,
             atlas,
@@ -889,11 +895,42 @@ pub fn synthesize(
     // flat stretch of a large loop, where the few candidates that pass were pulled in to
     // fit), unless the time limit is already up.
     let mut rescued = 0;
-    // Every list entry refined so far (the front's too), by atlas index: the wider look
-    // skips them, the restarts take theirs.
+    // Every list entry refined so far (the front's too), by atlas index: the second opinion
+    // and the wider look skip them, the restarts take theirs.
     let mut refined: std::collections::HashMap<usize, Ranked> = Default::default();
     for entry in &ranked {
         refined.entry(entry.1).or_insert(*entry);
+    }
+    // Only poor fits: the retrieval may have missed the shape, so the second retriever's
+    // candidates (those not refined yet) are re-ranked and refined as the first list was,
+    // before the passes below look deeper into the first retrieval. The learned retriever's
+    // partial-curve match misses X, whose stroke runs out and back twice: `default` on X
+    // ends at CD 0.71 from its first 1500 candidates and 0.28 to 0.72 after every pass
+    // below, against 0.008 from the exact retriever's 1500 (docs/RESULTS.md).
+    let mut second_opinion_count = 0;
+    if let Some(other) = second_opinion
+        && still_poor(&pass)
+    {
+        let mut found = other.retrieve(atlas, &query, options.retrieve)?;
+        check_cancel()?;
+        seen.extend(found.iter().map(|c| c.atlas_index));
+        found.retain(|candidate| !refined.contains_key(&candidate.atlas_index));
+        let (list, _) = rerank(
+            target,
+            atlas,
+            &found,
+            options,
+            options.rerank,
+            &limits,
+            cancel,
+        );
+        check_cancel()?;
+        if !list.is_empty() {
+            let second = run.refine_and_check(atlas, &list)?;
+            second_opinion_count = second.stage1;
+            pass.add(second);
+        }
+        refined.extend(list.iter().map(|entry| (entry.1, *entry)));
     }
     if let Some(reserve) = reserve
         && still_poor(&pass)
@@ -931,17 +968,16 @@ pub fn synthesize(
     // Still only poor fits: the fits within the limits may lie deeper in the retrieval's
     // order than the first list reached (`thorough`'s 4000 retrieved hold K's best). The
     // retriever is asked for WIDEN_FACTOR times as many candidates, and those not refined
-    // yet are re-ranked and refined as the first list was. Only K and X come this far on the
-    // alphabet. `default` on K, seeds 0 to 4: CD 0.17,
-    // 0.24, 0.06, 0.24, 0.04 before, 0.18, 0.07, 0.06, 0.04, 0.04 with it; `thorough` on X
-    // (12000 retrieved): 0.78 -> 0.040, within the limits (docs/RESULTS.md).
+    // yet are re-ranked and refined as the first list was. Before the second opinion, K and
+    // X came this far on the alphabet (`default` on K, seeds 0 to 4: CD 0.17, 0.24, 0.06,
+    // 0.24, 0.04 before, 0.18, 0.07, 0.06, 0.04, 0.04 with it; `thorough` on X, 12000
+    // retrieved: 0.78 -> 0.040); with it, no letter does at any preset over five seeds
+    // (docs/RESULTS.md), so this pass serves targets that neither retriever fits.
     let mut widened = 0;
-    let mut widened_retrieved = 0;
     if first_stage1 > 0 && still_poor(&pass) {
         let mut wide = retriever.retrieve(atlas, &query, WIDEN_FACTOR * options.retrieve)?;
         check_cancel()?;
-        // The retrievers return the best first, so the first retrieval's are among these.
-        widened_retrieved = wide.len().saturating_sub(counts_retrieved);
+        seen.extend(wide.iter().map(|c| c.atlas_index));
         wide.retain(|candidate| !refined.contains_key(&candidate.atlas_index));
         let (list, _) = rerank(
             target,
@@ -1018,7 +1054,7 @@ pub fn synthesize(
     if distinct.is_empty() {
         return Err(Error::NoSolution(format!(
             "{} retrieved, {} refined, {} checked at {} angles and between them: {}{}",
-            counts_retrieved + front_extra + widened_retrieved,
+            seen.len(),
             pass.stage1,
             pass.stage2,
             crate::score::CHECK_STEPS,
@@ -1036,13 +1072,14 @@ pub fn synthesize(
         },
         candidates,
         counts: StageCounts {
-            retrieved: counts_retrieved + front_extra + widened_retrieved,
+            retrieved: seen.len(),
             stage1: pass.stage1,
             stage2: pass.stage2,
             stage1_evaluations: pass.stage1_evaluations,
             stage2_evaluations: pass.stage2_evaluations,
             verified: pass.verified,
             rejected: pass.rejected,
+            second_opinion: second_opinion_count,
             rescued,
             retried,
             widened,

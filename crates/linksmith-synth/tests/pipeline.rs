@@ -36,6 +36,7 @@ fn run(target: &Target) -> linksmith_synth::SynthesisResult {
         target,
         atlas(),
         &ExactRetriever::default(),
+        None,
         &small_options(),
         &|_| {},
         &AtomicBool::new(false),
@@ -52,6 +53,7 @@ fn synthesize_with(
         target,
         atlas(),
         &ExactRetriever::default(),
+        None,
         options,
         &|_| {},
         &AtomicBool::new(false),
@@ -177,6 +179,101 @@ fn a_known_atlas_path_is_recovered() {
         "polyline CD {polyline_cd}"
     );
     assert_no_locking(&result);
+}
+
+/// A retriever that misses the shape: the exact search's order turned around, so that the
+/// worst-matching curves of the atlas come first.
+struct WorstFirst(ExactRetriever);
+
+impl linksmith_retrieve::Retriever for WorstFirst {
+    fn name(&self) -> &str {
+        "worst-first"
+    }
+
+    fn retrieve(
+        &self,
+        atlas: &Atlas,
+        query: &linksmith_retrieve::Query,
+        count: usize,
+    ) -> linksmith_retrieve::Result<Vec<linksmith_retrieve::Candidate>> {
+        let mut all = self.0.retrieve(atlas, query, atlas.len())?;
+        all.reverse();
+        all.truncate(count);
+        Ok(all)
+    }
+}
+
+/// Where the first retriever's candidates fit only poorly, the second retriever's are
+/// refined too and answer the target; where they fit, the second one is never asked.
+#[test]
+fn a_retrieval_that_misses_the_shape_is_answered_by_the_second_opinion() {
+    let index = 17;
+    let mut points = traced(index, 0.0, TAU, 3001, moved());
+    points.pop();
+    let target = Target::new("known", points, None, 7).unwrap();
+    // Too few iterations to pull a poor start onto the target: what a run gets from its
+    // candidates is then mostly what retrieval gave it.
+    let options = SynthesisOptions {
+        stage1_iterations: 1,
+        stage2_iterations: 3,
+        ..small_options()
+    };
+    let exact = ExactRetriever::default();
+    let with = |first: &dyn linksmith_retrieve::Retriever,
+                second: Option<&dyn linksmith_retrieve::Retriever>| {
+        synthesize(
+            &target,
+            atlas(),
+            first,
+            second,
+            &options,
+            &|_| {},
+            &AtomicBool::new(false),
+        )
+        .unwrap()
+    };
+    let misled = WorstFirst(ExactRetriever::default());
+    let alone = with(&misled, None);
+    assert_eq!(alone.counts.second_opinion, 0, "{:?}", alone.counts);
+    assert!(alone.solutions.iter().all(|s| s.atlas_index != index));
+
+    let helped = with(&misled, Some(&exact));
+    let counts = &helped.counts;
+    assert!(counts.second_opinion > 0, "{counts:?}");
+    let best = &helped.solutions[0];
+    assert_eq!(best.atlas_index, index);
+    assert!(best.cd_normalized < 5e-3, "CD {}", best.cd_normalized);
+    // Every later pass together, from the misleading candidates, got nowhere near.
+    let unhelped = alone
+        .solutions
+        .first()
+        .map_or(f64::INFINITY, |s| s.cd_normalized);
+    assert!(unhelped > 0.1, "{unhelped}");
+    // Answered: none of the later passes ran.
+    assert_eq!(
+        (
+            counts.rescued,
+            counts.retried,
+            counts.widened,
+            counts.restarted
+        ),
+        (0, 0, 0, 0),
+        "{counts:?}"
+    );
+    // The two lists share no candidate: every retrieved index counted once.
+    assert_eq!(counts.retrieved, 2 * options.retrieve, "{counts:?}");
+    assert_no_locking(&helped);
+
+    // A first retrieval that fits leaves the second retriever unasked and the result as it
+    // was.
+    let plain = with(&exact, None);
+    let offered = with(&exact, Some(&misled));
+    assert_eq!(offered.counts.second_opinion, 0, "{:?}", offered.counts);
+    assert_eq!(offered.counts.retrieved, plain.counts.retrieved);
+    assert_eq!(
+        offered.solutions[0].cd_normalized,
+        plain.solutions[0].cd_normalized
+    );
 }
 
 #[test]
@@ -442,6 +539,7 @@ fn a_cancel_during_retrieval_ends_the_run_as_cancelled() {
             &target,
             atlas(),
             &ExactRetriever::default(),
+            None,
             &options,
             &progress,
             &cancel,
@@ -780,6 +878,7 @@ fn anytime_results_are_verified_better_each_time_and_kept() {
         &target,
         atlas(),
         &ExactRetriever::default(),
+        None,
         &options,
         &progress,
         &AtomicBool::new(false),
