@@ -910,27 +910,17 @@ pub fn synthesize(
     let mut second_opinion_count = 0;
     if let Some(other) = second_opinion
         && still_poor(&pass)
-    {
-        let mut found = other.retrieve(atlas, &query, options.retrieve)?;
-        check_cancel()?;
-        seen.extend(found.iter().map(|c| c.atlas_index));
-        found.retain(|candidate| !refined.contains_key(&candidate.atlas_index));
-        let (list, _) = rerank(
-            target,
+        && let Some(second) = run.refine_fresh(
             atlas,
-            &found,
-            options,
-            options.rerank,
-            &limits,
-            cancel,
-        );
-        check_cancel()?;
-        if !list.is_empty() {
-            let second = run.refine_and_check(atlas, &list)?;
-            second_opinion_count = second.stage1;
-            pass.add(second);
-        }
-        refined.extend(list.iter().map(|entry| (entry.1, *entry)));
+            other,
+            &query,
+            options.retrieve,
+            &mut seen,
+            &mut refined,
+        )?
+    {
+        second_opinion_count = second.stage1;
+        pass.add(second);
     }
     if let Some(reserve) = reserve
         && still_poor(&pass)
@@ -974,27 +964,19 @@ pub fn synthesize(
     // retrieved: 0.78 -> 0.040); with it, no letter does at any preset over five seeds
     // (docs/RESULTS.md), so this pass serves targets that neither retriever fits.
     let mut widened = 0;
-    if first_stage1 > 0 && still_poor(&pass) {
-        let mut wide = retriever.retrieve(atlas, &query, WIDEN_FACTOR * options.retrieve)?;
-        check_cancel()?;
-        seen.extend(wide.iter().map(|c| c.atlas_index));
-        wide.retain(|candidate| !refined.contains_key(&candidate.atlas_index));
-        let (list, _) = rerank(
-            target,
+    if first_stage1 > 0
+        && still_poor(&pass)
+        && let Some(deeper) = run.refine_fresh(
             atlas,
-            &wide,
-            options,
-            options.rerank,
-            &limits,
-            cancel,
-        );
-        check_cancel()?;
-        if !list.is_empty() {
-            let deeper = run.refine_and_check(atlas, &list)?;
-            widened = deeper.stage1;
-            pass.add(deeper);
-        }
-        refined.extend(list.iter().map(|entry| (entry.1, *entry)));
+            retriever,
+            &query,
+            WIDEN_FACTOR * options.retrieve,
+            &mut seen,
+            &mut refined,
+        )?
+    {
+        widened = deeper.stage1;
+        pass.add(deeper);
     }
     // A best fit still above RESTART_CD: the candidates that came closest are refined
     // again from several moved starts each. The same candidate can end far off from one
@@ -1179,6 +1161,40 @@ impl Run<'_> {
             ..*self
         }
         .refine_and_check(atlas, ranked)
+    }
+
+    /// Asks `retriever` for `count` candidates (adding them to `seen`), re-ranks those not in
+    /// `refined` into a list of `rerank` and sends it through [`Self::refine_and_check`],
+    /// adding its entries to `refined`; `None` when no candidate was left to refine.
+    fn refine_fresh(
+        &self,
+        atlas: &Atlas,
+        retriever: &dyn Retriever,
+        query: &Query,
+        count: usize,
+        seen: &mut std::collections::HashSet<usize>,
+        refined: &mut std::collections::HashMap<usize, Ranked>,
+    ) -> Result<Option<Pass>> {
+        let mut found = retriever.retrieve(atlas, query, count)?;
+        cancelled(self.cancel)?;
+        seen.extend(found.iter().map(|c| c.atlas_index));
+        found.retain(|candidate| !refined.contains_key(&candidate.atlas_index));
+        let (list, _) = rerank(
+            self.target,
+            atlas,
+            &found,
+            self.options,
+            self.options.rerank,
+            self.limits,
+            self.cancel,
+        );
+        cancelled(self.cancel)?;
+        if list.is_empty() {
+            return Ok(None);
+        }
+        let pass = self.refine_and_check(atlas, &list)?;
+        refined.extend(list.iter().map(|entry| (entry.1, *entry)));
+        Ok(Some(pass))
     }
 
     /// Stage 1 on every ranked candidate, stage 2 on the best `keep` (with the front, also
