@@ -135,6 +135,11 @@ const RESTART_CANDIDATES: usize = 3;
 const RESTARTS: u64 = 6;
 /// How many times `retrieve` a poor fit's wider look asks the retriever for.
 const WIDEN_FACTOR: usize = 3;
+/// The second opinion's stage 2 takes this many times `keep` candidates: where the first
+/// retrieval failed, stage 1's short refinement ranks poorly, and the fits that end best can
+/// lie beyond the first `keep` (`default` on K, seeds 0 and 2: CD 0.050 and 0.049 with
+/// `keep`, 0.026 and 0.022 with twice it; docs/RESULTS.md).
+const SECOND_OPINION_KEEP_FACTOR: usize = 2;
 
 /// Factor on the buildability penalties in stage 1 (stage 2 has them in full).
 ///
@@ -524,7 +529,8 @@ pub struct StageCounts {
     pub rejected: Rejections,
     /// Candidates of the second retriever (the exact one, for an open target retrieved by
     /// the learned one) refined because none of the first ones passed the final check or
-    /// only poor fits did (0: not needed, or no second retriever); included in `stage1`.
+    /// only poor fits did, twice `keep` of them in stage 2 (0: not needed, or no second
+    /// retriever); included in `stage1`.
     pub second_opinion: usize,
     /// Candidates of the reserve refined because none of the first ones passed the final
     /// check or only poor fits did (CD above a tenth of the target's RMS radius; 0: the first
@@ -908,9 +914,17 @@ pub fn synthesize(
     // ends at CD 0.71 from its first 1500 candidates and 0.28 to 0.72 after every pass
     // below, against 0.008 from the exact retriever's 1500 (docs/RESULTS.md).
     let mut second_opinion_count = 0;
+    let wider_stage2 = SynthesisOptions {
+        keep: SECOND_OPINION_KEEP_FACTOR * options.keep,
+        ..options.clone()
+    };
     if let Some(other) = second_opinion
         && still_poor(&pass)
-        && let Some(second) = run.refine_fresh(
+        && let Some(second) = (Run {
+            options: &wider_stage2,
+            ..run
+        })
+        .refine_fresh(
             atlas,
             other,
             &query,

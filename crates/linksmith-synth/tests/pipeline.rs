@@ -262,6 +262,8 @@ fn a_retrieval_that_misses_the_shape_is_answered_by_the_second_opinion() {
     );
     // The two lists share no candidate: every retrieved index counted once.
     assert_eq!(counts.retrieved, 2 * options.retrieve, "{counts:?}");
+    // The second list's stage 2 is twice as wide as the first's.
+    assert_eq!(counts.stage2, 3 * options.keep, "{counts:?}");
     assert_no_locking(&helped);
 
     // A first retrieval that fits leaves the second retriever unasked and the result as it
