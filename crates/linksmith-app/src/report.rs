@@ -14,6 +14,7 @@ pub fn design_settings(design: &Design, harmonics: usize) -> Vec<(String, String
     settings.push(("atlas".into(), design.atlas.display().to_string()));
     settings.push(("atlas size".into(), design.atlas_size.to_string()));
     settings.push(("harmonics".into(), harmonics.to_string()));
+    settings.push(("retriever".into(), design.retriever.clone()));
     settings.push(("closed".into(), design.closed.to_string()));
     if design.options.wants_layering() {
         settings.push(("manufacturable".into(), "true".into()));
@@ -342,12 +343,13 @@ pub fn synthesis_table(target: &Target, design: &Design) -> String {
     let t = result.timings;
     let _ = writeln!(
         out,
-        "time {:.2} s (retrieval {:.2} s, stage 1 {:.2} s, stage 2 {:.2} s); candidates: {} retrieved, {} refined, {} in stage 2, {} verified",
+        "time {:.2} s (retrieval {:.2} s, stage 1 {:.2} s, stage 2 {:.2} s); candidates: {} retrieved ({}), {} refined, {} in stage 2, {} verified",
         t.total_s,
         t.retrieval_s,
         t.stage1_s,
         t.stage2_s,
         result.counts.retrieved,
+        design.retriever,
         result.counts.stage1,
         result.counts.stage2,
         result.counts.verified

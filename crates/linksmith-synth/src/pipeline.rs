@@ -432,7 +432,8 @@ impl SynthesisOptions {
 /// Seconds per stage.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Timings {
-    /// Retrieval and re-ranking.
+    /// Retrieval and re-ranking (the second opinion's, the reserve's and the wider look's
+    /// included).
     pub retrieval_s: f64,
     /// First BFGS stage.
     pub stage1_s: f64,
@@ -920,10 +921,11 @@ pub fn synthesize(
     };
     if let Some(other) = second_opinion
         && still_poor(&pass)
-        && let Some(second) = (Run {
+    {
+        let second = Run {
             options: &wider_stage2,
             ..run
-        })
+        }
         .refine_fresh(
             atlas,
             other,
@@ -931,14 +933,14 @@ pub fn synthesize(
             options.retrieve,
             &mut seen,
             &mut refined,
-        )?
-    {
+        )?;
         second_opinion_count = second.stage1;
         pass.add(second);
     }
     if let Some(reserve) = reserve
         && still_poor(&pass)
     {
+        let ranking = Instant::now();
         let reserve = reserve.rank(
             &ranked[..first_listed],
             target,
@@ -948,6 +950,7 @@ pub fn synthesize(
             cancel,
         );
         check_cancel()?;
+        pass.retrieval_s += ranking.elapsed().as_secs_f64();
         for entry in &reserve {
             // The first list's entry stays where the reserve repeats one of the front's.
             refined.entry(entry.1).or_insert(*entry);
@@ -978,17 +981,15 @@ pub fn synthesize(
     // retrieved: 0.78 -> 0.040); with it, no letter does at any preset over five seeds
     // (docs/RESULTS.md), so this pass serves targets that neither retriever fits.
     let mut widened = 0;
-    if first_stage1 > 0
-        && still_poor(&pass)
-        && let Some(deeper) = run.refine_fresh(
+    if first_stage1 > 0 && still_poor(&pass) {
+        let deeper = run.refine_fresh(
             atlas,
             retriever,
             &query,
             WIDEN_FACTOR * options.retrieve,
             &mut seen,
             &mut refined,
-        )?
-    {
+        )?;
         widened = deeper.stage1;
         pass.add(deeper);
     }
@@ -1061,7 +1062,7 @@ pub fn synthesize(
     Ok(SynthesisResult {
         solutions: distinct,
         timings: Timings {
-            retrieval_s,
+            retrieval_s: retrieval_s + pass.retrieval_s,
             stage1_s: pass.stage1_s,
             stage2_s: pass.stage2_s,
             total_s: started.elapsed().as_secs_f64(),
@@ -1129,6 +1130,7 @@ struct Run<'a> {
 }
 
 /// The outcome of refining one list of ranked candidates.
+#[derive(Default)]
 struct Pass {
     /// Verified solutions (with their rank), final forms and the better anytime snapshots.
     solutions: Vec<(f64, Solution)>,
@@ -1138,6 +1140,8 @@ struct Pass {
     stage1_evaluations: usize,
     stage2_evaluations: usize,
     verified: usize,
+    /// The retrieval and re-ranking that made the list, for the passes after the first.
+    retrieval_s: f64,
     stage1_s: f64,
     /// Stage 2 and the final check.
     stage2_s: f64,
@@ -1152,6 +1156,7 @@ impl Pass {
         self.stage1_evaluations += other.stage1_evaluations;
         self.stage2_evaluations += other.stage2_evaluations;
         self.verified += other.verified;
+        self.retrieval_s += other.retrieval_s;
         self.stage1_s += other.stage1_s;
         self.stage2_s += other.stage2_s;
     }
@@ -1179,7 +1184,7 @@ impl Run<'_> {
 
     /// Asks `retriever` for `count` candidates (adding them to `seen`), re-ranks those not in
     /// `refined` into a list of `rerank` and sends it through [`Self::refine_and_check`],
-    /// adding its entries to `refined`; `None` when no candidate was left to refine.
+    /// adding its entries to `refined` (an empty pass when no candidate was left to refine).
     fn refine_fresh(
         &self,
         atlas: &Atlas,
@@ -1188,7 +1193,8 @@ impl Run<'_> {
         count: usize,
         seen: &mut std::collections::HashSet<usize>,
         refined: &mut std::collections::HashMap<usize, Ranked>,
-    ) -> Result<Option<Pass>> {
+    ) -> Result<Pass> {
+        let started = Instant::now();
         let mut found = retriever.retrieve(atlas, query, count)?;
         cancelled(self.cancel)?;
         seen.extend(found.iter().map(|c| c.atlas_index));
@@ -1203,12 +1209,15 @@ impl Run<'_> {
             self.cancel,
         );
         cancelled(self.cancel)?;
-        if list.is_empty() {
-            return Ok(None);
-        }
-        let pass = self.refine_and_check(atlas, &list)?;
+        let retrieval_s = started.elapsed().as_secs_f64();
+        let mut pass = if list.is_empty() {
+            Pass::default()
+        } else {
+            self.refine_and_check(atlas, &list)?
+        };
+        pass.retrieval_s += retrieval_s;
         refined.extend(list.iter().map(|entry| (entry.1, *entry)));
-        Ok(Some(pass))
+        Ok(pass)
     }
 
     /// Stage 1 on every ranked candidate, stage 2 on the best `keep` (with the front, also
@@ -1355,6 +1364,7 @@ impl Run<'_> {
             stage1_evaluations,
             stage2_evaluations,
             verified,
+            retrieval_s: 0.0,
             stage1_s,
             stage2_s: stage2_started.elapsed().as_secs_f64(),
         })
