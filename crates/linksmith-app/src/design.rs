@@ -267,7 +267,12 @@ pub fn design(
         layering_checked = Some(checked);
         layering_seconds = Some(seconds);
     }
-    let second_refined = result.counts.second_opinion;
+    let retriever = match second_opinion {
+        Some(other) if result.counts.second_opinion > 0 => {
+            format!("{}, then {}", retriever.name(), other.name())
+        }
+        _ => retriever.name().to_string(),
+    };
     Ok(Design {
         target_name: target.name.clone(),
         closed: target.closed,
@@ -278,12 +283,7 @@ pub fn design(
         options: options.clone(),
         atlas: atlas.dir().to_path_buf(),
         atlas_size: atlas.len(),
-        retriever: match second_opinion {
-            Some(other) if second_refined > 0 => {
-                format!("{}, then {}", retriever.name(), other.name())
-            }
-            _ => retriever.name().to_string(),
-        },
+        retriever,
     })
 }
 

@@ -915,13 +915,13 @@ pub fn synthesize(
     // ends at CD 0.71 from its first 1500 candidates and 0.28 to 0.72 after every pass
     // below, against 0.008 from the exact retriever's 1500 (docs/RESULTS.md).
     let mut second_opinion_count = 0;
-    let wider_stage2 = SynthesisOptions {
-        keep: SECOND_OPINION_KEEP_FACTOR * options.keep,
-        ..options.clone()
-    };
     if let Some(other) = second_opinion
         && still_poor(&pass)
     {
+        let wider_stage2 = SynthesisOptions {
+            keep: SECOND_OPINION_KEEP_FACTOR * options.keep,
+            ..options.clone()
+        };
         let second = Run {
             options: &wider_stage2,
             ..run
@@ -1007,9 +1007,11 @@ pub fn synthesize(
         closest.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut chosen: Vec<Ranked> = Vec::new();
         for (_, index) in closest {
+            if chosen.len() == RESTART_CANDIDATES {
+                break;
+            }
             if let Some(entry) = refined.get(&index)
                 && !chosen.iter().any(|kept| kept.1 == index)
-                && chosen.len() < RESTART_CANDIDATES
             {
                 chosen.push(*entry);
             }
